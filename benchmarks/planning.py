@@ -4,7 +4,8 @@ For each graspable loop segment (loops from ``find_loops`` on ``load_points("cha
 every ~1.5 cm as in the grasp pipeline) it runs ``planning.rrt_approach`` (RRTConnect, 2 s
 budget) and, in the same run, two references:
   * the paper's straight-line test (``straight_line_obstruction`` on the filtered Delaunay
-    boundary surface), whose acceptance is the baseline of the start-pose figures;
+    boundary surface: hits beyond the loop's own bar), whose acceptance is the baseline of the
+    start-pose figures; the count under the paper's literal 30 cm wording is printed too;
   * one bare validity check (``GraspDiagram.signed_distance`` of the open hand at the pre-grasp
     pose, 5 mm margin), the unit cost the planner spends its time on.
 
@@ -46,16 +47,18 @@ def chair_problem(scale: float, seed: int):
 
 def one_run(system, surface, targets, seed: int, budget: float):
     from topo_drake.grasp import initial_configuration
-    from topo_drake.planning import clear_planning_caches, rrt_approach, straight_line_obstruction
+    from topo_drake.planning import (OBSTRUCTION_DISTANCE, clear_planning_caches, rrt_approach,
+                                     straight_line_obstruction)
 
     clear_planning_caches()
-    rows = []
+    rows, literal = [], []
     for k, i, tg in targets:
         q0, _ = initial_configuration(system, tg)
         x0 = system.scene.pose_u_from(q0)[0].translation()
         t = time.perf_counter()
         blocked = straight_line_obstruction(surface, x0, tg.M)
         t_line = time.perf_counter() - t
+        literal.append(straight_line_obstruction(surface, x0, tg.M, OBSTRUCTION_DISTANCE))
         res = rrt_approach(system, tg, surface, seed=seed, time_budget=budget)
         t_check = float("nan")
         if res.goal_q is not None:
@@ -63,7 +66,7 @@ def one_run(system, surface, targets, seed: int, budget: float):
             system.signed_distance(res.goal_q, 0.005)
             t_check = time.perf_counter() - t
         rows.append((blocked, t_line, t_check, res))
-    return rows
+    return rows, literal
 
 
 def main(argv=None) -> int:
@@ -88,7 +91,7 @@ def main(argv=None) -> int:
               f"{'check s':>9s} {'checks/appr':>11s} {'ratio':>7s}")
         medians, runs = [], []
         for r in range(max(1, args.repeats)):
-            rows = one_run(system, surface, targets, args.seed, args.budget)
+            rows, literal = one_run(system, surface, targets, args.seed, args.budget)
             runs.append(rows)
             t = np.array([row[3].planning_seconds for row in rows])
             t_line = float(np.median([row[1] for row in rows]))
@@ -101,6 +104,7 @@ def main(argv=None) -> int:
         rows = runs[-1]
         n = len(rows)
         line_ok = sum(b is None for b, *_ in rows)
+        literal_ok = sum(b is None for b in literal)
         direct = sum(res.ok and res.method == "direct" and res.start_kind == "heuristic" for *_, res in rows)
         rrt_ok = sum(res.ok for *_, res in rows)
         blocked = [res for b, _, _, res in rows if b is not None]
@@ -116,6 +120,8 @@ def main(argv=None) -> int:
               f"RRT {rrt_ok}/{n}; RRT / straight-line test = {ratio:.2f}x   "
               f"target >= 1.5x: {'ok' if ratio >= 1.5 else 'MISSED'}; RRT / straight motion = "
               f"{rrt_ok / max(direct, 1):.2f}x")
+        print(f"  (the paper's literal 30 cm wording accepts {literal_ok}/{n}: RRT / that = "
+              f"{rrt_ok / max(literal_ok, 1):.2f}x)")
         print(f"straight line blocked: {len(blocked)} segments, {blocked_ok} with a path within 2 s "
               f"({100 * share:.0f} %)   target >= 95 %: {'ok' if blocked and share >= 0.95 else 'MISSED' if blocked else 'n/a'}")
         print(f"methods {dict(Counter(res.method or '-' for *_, res in rows))}, starts "

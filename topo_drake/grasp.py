@@ -7,7 +7,8 @@ For each graspable loop gamma and each segment (X_i, X_{i+1}):
 2. approach: ``rrt`` (default) plans a collision-free path of the open hand with OMPL to a
    pre-grasp pose near M_i (``planning.rrt_approach``), from the heuristic start or another
    start on the 50 cm sphere; ``straight`` rejects the start when the line to M_i meets the
-   filtered Delaunay surface farther than 30 cm from M_i (the paper's test);
+   filtered Delaunay surface beyond the bar the loop runs around (the paper's test,
+   ``planning.straight_line_obstruction``);
 3. control in topology coordinates (``topo_drake.control``) until the windings stop rising;
 4. auto-grasp (``topo_drake.autograsp``);
 5. score: the Gauss linking integral of each control curve (open) with the loop (closed).

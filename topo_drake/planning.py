@@ -4,7 +4,9 @@ Paper Sec. IV: for segment i the hand starts ``START_DISTANCE`` = 50 cm from M_i
 half-line through M_i defined by -V_i1, oriented towards M_i, with the fingers along the
 plane Pi_i so that the initial winding numbers are positive. The start is rejected
 (``--approach straight``) when the line from the hand position to M_i meets the filtered
-Delaunay mesh farther than ``OBSTRUCTION_DISTANCE`` = 30 cm from M_i.
+Delaunay mesh beyond the bar the loop runs around (``straight_line_obstruction``; the paper's
+text says "farther than 30 cm from M_i", ``OBSTRUCTION_DISTANCE``, which with the hand 50 cm
+away cannot produce the rejections the paper reports on its cups).
 
 Hand frame convention (``topo_drake.hands``): the approach axis is the palm normal; the
 fingers close in the plane spanned by the approach axis and the palm's "closing direction"
@@ -39,7 +41,9 @@ import numpy as np
 from topo_drake.errors import GeometryError, ParameterError
 
 START_DISTANCE = 0.5  # m (paper Sec. IV)
-OBSTRUCTION_DISTANCE = 0.3  # m (paper Sec. IV)
+OBSTRUCTION_DISTANCE = 0.3  # m (paper Sec. IV, literal wording; see straight_line_obstruction)
+OWN_SURFACE = 0.01  # m, hits this close to M_i are the surface the loop runs on
+OWN_GAP = 0.005  # m, shorter free stretches inside the bar are cracks of the noisy surface
 
 
 def start_rotation(target, flip: bool = False, hand=None) -> np.ndarray:
@@ -70,13 +74,26 @@ def start_position(target, rotation: np.ndarray, palm_centre_P, distance: float 
     return centre_W - rotation @ np.asarray(palm_centre_P, float)
 
 
-def straight_line_obstruction(mesh, start_point, M, min_distance: float = OBSTRUCTION_DISTANCE):
+def straight_line_obstruction(mesh, start_point, M, min_distance: float | None = None):
     """The paper's obstruction test of the line from the hand position to M_i.
+
+    The line is blocked when it meets the object away from the segment itself. Which hits are
+    "the segment itself" (``min_distance``):
+
+    * ``None`` (default): the bar the loop runs around. A ray from M_i along -V_i1 starts on
+      that bar's surface, usually heading into it; the hits up to its first exit from the
+      solid (``mesh`` triangles facing outwards, as ``boundary_surface`` orients them) belong
+      to the bar, every later hit is another part of the object. This is what reproduces the
+      paper's own counts: on its 10-17 cm cups "between 6 and 8 initial poses are rejected
+      because of obstruction by the cup's body" (Sec. IV, Fig. 7), which a 30 cm rule can
+      never do with the hand 50 cm away.
+    * a number (m): the paper's literal wording, hits farther than this from M_i
+      (``OBSTRUCTION_DISTANCE`` = 30 cm).
 
     Args:
         mesh: trimesh.Trimesh, the filtered Delaunay boundary surface (or the object mesh).
         start_point: (3,) hand position (m). M: (3,) segment midpoint (m).
-        min_distance: hits closer to M_i than this (m) are the loop's own neighbourhood.
+        min_distance: None, or the distance (m) from M_i within which hits are ignored.
 
     Returns:
         None when the approach is free, else the distance (m) from M_i of the farthest hit.
@@ -86,11 +103,21 @@ def straight_line_obstruction(mesh, start_point, M, min_distance: float = OBSTRU
     length = float(np.linalg.norm(direction))
     if length <= 0:
         raise GeometryError("the hand position coincides with the segment midpoint")
-    hits, _, _ = mesh.ray.intersects_location(M[None], (direction / length)[None], multiple_hits=True)
-    if len(hits) == 0:
-        return None
-    dist = np.linalg.norm(hits - M, axis=1)
-    blocked = dist[(dist > min_distance) & (dist <= length)]
+    direction /= length
+    hits, _, faces = mesh.ray.intersects_location(M[None], direction[None], multiple_hits=True)
+    dist = (hits - M) @ direction
+    inside = dist <= length
+    dist, faces = dist[inside], faces[inside]
+    order = np.argsort(dist)
+    dist, faces = dist[order], faces[order]
+    if min_distance is not None:
+        blocked = dist[dist > min_distance]
+    else:
+        exits = mesh.face_normals[faces] @ direction > 0
+        gap_after = np.append(np.diff(dist), np.inf)  # free length after each hit
+        leaving = np.flatnonzero(exits & (gap_after >= OWN_GAP))  # the ray leaves the solid
+        on_bar = len(dist) > 0 and (dist[0] <= OWN_SURFACE or exits[0])  # M_i on or in a bar
+        blocked = dist[leaving[0] + 1:] if on_bar and len(leaving) else dist[dist > OWN_SURFACE]
     return float(blocked.max()) if len(blocked) else None
 
 

@@ -11,16 +11,12 @@ import pytest
 import trimesh
 
 from topo_drake.errors import GeometryError
+from topo_drake.objects import _box
 from topo_drake.planning import OBSTRUCTION_DISTANCE, straight_line_obstruction
 
 DOWN = np.array([0.0, 0.0, -1.0])
 M = np.array([0.0, 0.0, 0.01])  # on the top face of the bar
 HAND = M + 0.5 * DOWN  # the hand 50 cm below, the line runs down through the bar
-
-
-def _box(lo, hi) -> trimesh.Trimesh:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
 
 
 BAR = _box([-0.1, -0.01, -0.01], [0.1, 0.01, 0.01])  # 2 x 2 cm bar along x

@@ -70,6 +70,18 @@ def test_cracks_inside_the_bar_are_not_obstacles():
     assert got == pytest.approx(0.05, abs=1e-9)
 
 
+def test_entry_at_the_midpoint_without_an_exit_still_finds_the_obstacle():
+    """The noisy boundary is not watertight: where the loop grazes a bar, the ray from M_i may
+    cross one face entering and none leaving. The plate beyond is still another part (the
+    case seen on the chair's ladders); before, its exit was taken for the end of the bar."""
+    up_hand = M - 0.5 * DOWN
+    flap = trimesh.Trimesh([[-0.01, -0.01, 0.01], [0.01, -0.01, 0.01], [0.0, 0.02, 0.01]], [[0, 2, 1]])
+    assert flap.face_normals[0] @ (up_hand - M) < 0  # the ray enters through it
+    mesh = trimesh.util.concatenate([flap, _slab(0.20)])
+    assert straight_line_obstruction(mesh, up_hand, M) == pytest.approx(0.19, abs=1e-9)
+    assert straight_line_obstruction(flap, up_hand, M) is None
+
+
 def test_hand_at_the_midpoint_is_an_error():
     with pytest.raises(GeometryError, match="coincides"):
         straight_line_obstruction(BAR, M, M)

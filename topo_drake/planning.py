@@ -105,6 +105,7 @@ def straight_line_obstruction(mesh, start_point, M, min_distance: float | None =
         raise GeometryError("the hand position coincides with the segment midpoint")
     direction /= length
     hits, _, faces = mesh.ray.intersects_location(M[None], direction[None], multiple_hits=True)
+    hits, faces = np.asarray(hits, float).reshape(-1, 3), np.asarray(faces, int).reshape(-1)
     dist = (hits - M) @ direction
     inside = dist <= length
     dist, faces = dist[inside], faces[inside]
@@ -113,12 +114,28 @@ def straight_line_obstruction(mesh, start_point, M, min_distance: float | None =
     if min_distance is not None:
         blocked = dist[dist > min_distance]
     else:
-        exits = mesh.face_normals[faces] @ direction > 0
-        gap_after = np.append(np.diff(dist), np.inf)  # free length after each hit
-        leaving = np.flatnonzero(exits & (gap_after >= OWN_GAP))  # the ray leaves the solid
-        on_bar = len(dist) > 0 and (dist[0] <= OWN_SURFACE or exits[0])  # M_i on or in a bar
-        blocked = dist[leaving[0] + 1:] if on_bar and len(leaving) else dist[dist > OWN_SURFACE]
+        blocked = _beyond_own_bar(dist, mesh.face_normals[faces] @ direction > 0)
     return float(blocked.max()) if len(blocked) else None
+
+
+def _beyond_own_bar(dist: np.ndarray, exits: np.ndarray) -> np.ndarray:
+    """The hits (sorted distances (k,) m along the ray from M_i, ``exits`` (k,) bool: leaving
+    the solid) that lie beyond the loop's own bar.
+
+    The bar ends at the first of: an exit followed by at least ``OWN_GAP`` of free line (the
+    ray leaves the solid), or an entry farther than ``OWN_SURFACE`` from M_i that does not
+    close a crack (the ray was outside already: it only grazed the bar at M_i, where the
+    noisy surface may report the entry without the exit).
+    """
+    gaps = np.diff(dist)
+    leaving = exits & (np.append(gaps, np.inf) >= OWN_GAP)
+    crack_end = ~exits & np.insert(exits[:-1] & (gaps < OWN_GAP), 0, False)
+    entering = ~exits & (dist > OWN_SURFACE) & ~crack_end
+    ends = np.flatnonzero(leaving | entering)
+    if not len(ends):
+        return dist[:0]
+    k = ends[0]
+    return dist[k + 1:] if leaving[k] else dist[k:]
 
 
 # ============================================================================ OMPL approach
@@ -134,8 +151,12 @@ DEFAULT_RESOLUTION = (0.005, float(np.deg2rad(2.0)))  # (m, rad) motion-checking
 #: reaches ~8.5 cm past its palm centre, so its fingertips stop 1.5-11.5 cm short of M_i.
 STANDOFFS = (0.15, 0.12, 0.18, 0.20)
 #: Approach directions of the goal region: V_i1 turned about T_i by these angles (rad), so the
-#: fingers stay in Pi_i and the winding sign of the heuristic orientation is kept.
-GOAL_TILTS = tuple(float(a) for a in np.deg2rad((0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 80.0, -80.0)))
+#: fingers stay in Pi_i and the winding sign of the heuristic orientation is kept; nearest the
+#: paper's direction first, then round to the side (a rail inside a ladder is reached from
+#: beside it, at +-90 degrees) and to the far side of the loop (180).
+GOAL_TILTS = tuple(float(a) for a in np.deg2rad(
+    (0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 80.0, -80.0, 100.0, -100.0, 120.0, -120.0, 140.0, -140.0,
+     160.0, -160.0, 180.0)))
 MAX_GOALS = 4  # collision-free pre-grasp poses handed to the planner (in preference order)
 SPHERE_CANDIDATES = 64  # seeded directions tried for starts on the START_DISTANCE sphere
 MAX_SPHERE_STARTS = 6  # collision-free sphere starts handed to the planner
@@ -672,6 +693,28 @@ def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDID
     return out
 
 
+def goal_start_poses(target, goals, hand, distance: float = START_DISTANCE) -> list:
+    """For each goal pose, the start on the ``distance`` sphere around M_i on that goal's own
+    approach line, in the goal's orientation: [(x (3,), quat (4,))], in the goals' order.
+
+    The palm centre sits ``distance`` metres from M_i on the line from M_i through the goal's
+    palm centre, so the hand only translates from the start to the goal: the start the paper's
+    heuristic would give had it approached along the goal's direction instead of V_i1.
+    """
+    from pydrake.common.eigen_geometry import Quaternion
+
+    M = np.asarray(target.M, float)
+    p_P = np.asarray(hand.palm_centre_P, float)
+    out = []
+    for x, quat in goals:
+        x, quat = np.asarray(x, float), np.asarray(quat, float)
+        c = x + Quaternion(quat / np.linalg.norm(quat)).rotation() @ p_P
+        d = float(np.linalg.norm(c - M))
+        if d > 1e-9:
+            out.append((x + (c - M) * (distance / d - 1.0), quat))
+    return out
+
+
 def rrt_approach(system, target, surface, seed: int, planner: str = "rrtconnect",
                  time_budget: float = DEFAULT_TIME_BUDGET, clearance: float = DEFAULT_CLEARANCE,
                  resolution=DEFAULT_RESOLUTION) -> ApproachResult:
@@ -679,10 +722,12 @@ def rrt_approach(system, target, surface, seed: int, planner: str = "rrtconnect"
 
     1. The heuristic start (``topo_drake.grasp.initial_configuration``: 50 cm along -V_i1,
        facing M_i, the roll with positive windings) and the goal region ``pregrasp_poses``
-       (the same orientation at 12-20 cm, turned in Pi_i by up to 80 degrees), keeping the first ``MAX_GOALS``
+       (the same orientation at 12-20 cm, turned in Pi_i about T_i), keeping the first ``MAX_GOALS``
        collision-free ones; ``plan_approach`` with half the budget.
     2. If that start is in collision or not connected: up to ``MAX_SPHERE_STARTS``
-       collision-free ``sphere_start_poses`` (seeded) as roots, with the rest of the budget.
+       collision-free starts on the 50 cm sphere as roots, with the rest of the budget: first
+       those on the goals' own approach lines (``goal_start_poses``), then the seeded
+       ``sphere_start_poses``.
 
     Args:
         system: ``GraspDiagram`` (its scene holds the object's collision geometry).
@@ -724,8 +769,8 @@ def rrt_approach(system, target, surface, seed: int, planner: str = "rrtconnect"
         if first.ok:
             return finish(first)
     remaining = time_budget - (time.perf_counter() - t0)
-    starts = list(itertools.islice((s for s in sphere_start_poses(target, R0, hand, seed) if checker.valid(*s)),
-                                   MAX_SPHERE_STARTS))
+    candidates = itertools.chain(goal_start_poses(target, goals, hand), sphere_start_poses(target, R0, hand, seed))
+    starts = list(itertools.islice((s for s in candidates if checker.valid(*s)), MAX_SPHERE_STARTS))
     if not starts or remaining <= 0:
         why = first.reason if first is not None else "start pose in collision"
         return finish(ApproachResult(ok=False, reason=f"{why}; no collision-free start on the sphere"

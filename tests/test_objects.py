@@ -28,8 +28,10 @@ ALL_NAMES = ["torus", "double_torus", "cup", "chair", "scissors", "toy", "sphere
 
 # Edge limits (m) near the middle of the range over which b1 was measured stable for 10 seeds
 # (models/objects/README.md); the test uses other seeds.
-MID_EDGE = {"torus": 0.045, "double_torus": 0.035, "cup": 0.03, "chair": 0.055,
+MID_EDGE = {"torus": 0.045, "double_torus": 0.035, "cup": 0.03, "chair": 0.05,
             "scissors": 0.028, "toy": 0.045, "sphere": 0.05, "box": 0.05}
+# Objects whose measured stable range does not contain the paper's 4 cm (models/objects/README.md).
+NOT_4CM = {"chair"}
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -242,12 +244,13 @@ def test_unknown_parameter():
 def test_sampled_loops_match_expected_b1(name):
     """2100 points, 3 mm noise, random rotation: gudhi's b1 of the filtered Delaunay complex
     equals expected_b1, at an edge limit inside the measured stable range and at the
-    paper's fixed 4 cm rule (which every procedural object satisfies)."""
+    paper's fixed 4 cm rule (which every procedural object but the chair satisfies: its 15 mm
+    sample spacing leaves sampling gaps alive up to 4.4 cm)."""
     mesh = objects.get_mesh(name)
     exp = objects.OBJECTS[name].expected_b1
     for seed in (101, 202):
         pts = noisy_cloud(mesh, seed)
-        for edge in sorted({MID_EDGE[name], 0.04}):
+        for edge in sorted({MID_EDGE[name]} | ({0.04} if name not in NOT_4CM else set())):
             b0, b1, _ = gudhi_betti(pts, edge)
             assert (b0, b1) == (1, exp), (name, seed, edge, b0, b1)
 

@@ -183,46 +183,50 @@ def _cup_unit() -> trimesh.Trimesh:
 # Chair 28 x 26 x 48 cm: seat 2 cm thick at 24 cm, round legs 2.2 cm, round stretchers 1.8 cm.
 # Holes: the back (posts, one slat, top rail) has 2; the stretchers (a ring joining the four
 # legs plus a middle cross stretcher) give 5 below the seat: genus 7. Every hole is >= 9.6 cm wide.
-CHAIR = dict(width=0.28, depth=0.26, seat_height=0.24, seat_thickness=0.02, leg=0.022,
-             stretcher=0.018, stretcher_height=0.08, back_height=0.48, top_rail=0.04)
-
-
-def _rod(p0, p1, diameter: float, sections: int = 20) -> trimesh.Trimesh:
-    """Solid round bar (cylinder) of ``diameter`` (m) from p0 (3,) to p1 (3,)."""
-    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    length = float(np.linalg.norm(p1 - p0))
-    rod = trimesh.creation.cylinder(radius=0.5 * diameter, height=length, sections=sections)
-    rod.apply_transform(trimesh.geometry.align_vectors([0.0, 0.0, 1.0], (p1 - p0) / length))
-    rod.apply_translation(0.5 * (p0 + p1))
-    return rod
+CHAIR = dict(width=0.26, depth=0.26, seat_height=0.11, seat_thickness=0.016, leg=0.02,
+             ladder_inset=0.058, ladder_end=0.028, bar_thickness=0.01, bar_height=0.018, window=0.074,
+             sill=0.024, arm_width=0.072, arm_thickness=0.016, back_thickness=0.02, back_height=0.19,
+             slot_width=0.096, slot_height=0.064, slot_top=0.024)
 
 
 def make_chair() -> trimesh.Trimesh:
-    """Chair standing on z = 0, seat centred on the z axis, back at -y (genus 7).
+    """Armchair with ladder sides, standing on z = 0, seat centred on the z axis, back at -y
+    (genus 7).
 
-    Holes (7 independent through-holes of the solid): two in the back, between the two back
-    posts, the middle slat, the seat and the top rail; four between the seat, two legs and
-    the ring of stretchers (front, back, left, right); one more from the cross stretcher
-    joining the left and right stretchers (it splits the opening under the seat).
+    A 26 x 26 cm seat on four legs. On each side of the seat, 5.8 cm in from its edge, a
+    ladder of 1 cm thick bars (two posts, a sill on the seat, two rails, a head rail) stacks
+    three 7.4 cm windows under a 7.2 cm wide armrest board; the solid back has a 9.6 x 6.4 cm
+    handle slot. Holes: the six ladder windows and the slot.
+
+    Why this shape (issue 7): the paper's chair loses "many initial poses ... since the hand's
+    path is obstructed by the chair's geometry" (Sec. IV). A window's top and bottom bars face
+    the neighbouring windows, so the paper's approach line from 50 cm along -V_i1 runs through
+    the ladder into the armrest above or the seat below, both wide enough (and the seat
+    reaching past the ladder) to stop lines tilted by the noisy loops.
     """
     c = CHAIR
-    W, D, zs, ts, a = c["width"], c["depth"], c["seat_height"], c["seat_thickness"], c["leg"]
-    b, zh, zt, rail = c["stretcher"], c["stretcher_height"], c["back_height"], c["top_rail"]
+    W, D, zs, ts, leg = c["width"], c["depth"], c["seat_height"], c["seat_thickness"], c["leg"]
+    bx, bh, win, sill = c["bar_thickness"], c["bar_height"], c["window"], c["sill"]
     parts = [_box([-W / 2, -D / 2, zs - ts], [W / 2, D / 2, zs])]
-    inset = a / 2 + 0.003  # legs 3 mm inside the seat edges (no tangent contacts for the boolean)
-    xs = (-W / 2 + inset, W / 2 - inset)
-    ys = (-D / 2 + inset, D / 2 - inset)
-    for x in xs:
-        for y in ys:  # rear legs continue up as the back posts
-            parts.append(_rod([x, y, 0.0], [x, y, zt if y < 0 else zs - ts / 2], a))
-    for y in ys:  # front and back stretchers
-        parts.append(_rod([xs[0], y, zh], [xs[1], y, zh], b))
-    for x in xs:  # left and right stretchers
-        parts.append(_rod([x, ys[0], zh], [x, ys[1], zh], b))
-    parts.append(_rod([xs[0], 0.0, zh], [xs[1], 0.0, zh], b))  # cross stretcher
-    yb = ys[0]
-    parts.append(_box([-W / 2 + 0.001, yb - a / 2 - 0.002, zt - rail], [W / 2 - 0.001, yb + a / 2 + 0.002, zt]))
-    parts.append(_rod([0.0, yb, zs - ts / 2], [0.0, yb, zt - rail / 2], a))  # back slat
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            x, y = sx * (W / 2 - 0.024), sy * (D / 2 - 0.024)
+            parts.append(_box([x - leg / 2, y - leg / 2, 0.0], [x + leg / 2, y + leg / 2, zs - ts / 2]))
+    xa, ya = W / 2 - c["ladder_inset"], D / 2 - c["ladder_end"]
+    z_head = zs + sill + 3 * win + 2 * bh
+    z_arm = z_head + sill
+    for x in (-xa, xa):
+        def bar(y0, y1, z0, z1):
+            return _box([x - bx / 2, y0, z0], [x + bx / 2, y1, z1])
+        parts += [bar(y - bh / 2, y + bh / 2, zs - ts / 2, z_arm + c["arm_thickness"] / 2) for y in (-ya, ya)]
+        parts += [bar(-ya, ya, zs - ts / 2, zs + sill), bar(-ya, ya, z_head, z_arm + c["arm_thickness"] / 2)]
+        parts += [bar(-ya, ya, z, z + bh) for z in (zs + sill + win, zs + sill + 2 * win + bh)]
+        aw = c["arm_width"]
+        parts.append(_box([x - aw / 2, -D / 2, z_arm], [x + aw / 2, D / 2, z_arm + c["arm_thickness"]]))
+    tb, hb = c["back_thickness"], c["back_height"]
+    z1 = zs + hb - c["slot_top"]
+    slot = _box([-c["slot_width"] / 2, -D / 2 - 0.01, z1 - c["slot_height"]], [c["slot_width"] / 2, -D / 2 + tb + 0.01, z1])
+    parts.append(_difference(_box([-xa, -D / 2, zs - ts / 2], [xa, -D / 2 + tb, zs + hb]), slot))
     return _union(parts)
 
 
@@ -309,7 +313,7 @@ OBJECTS: dict[str, ObjectSpec] = {
         ObjectSpec("double_torus", "two fused tori (ring 6 cm, tube 1.5 cm), genus 2", 2),
         ObjectSpec("cup", "cup 10 cm x 12 cm, D handle with a 7 x 5.5 cm opening (at scale 1); param scale 0.4..1.4",
                    1, types.MappingProxyType({"scale": 1.0})),
-        ObjectSpec("chair", "chair 28 x 26 x 48 cm: back with a slat (2 holes), ring + cross stretcher (5 holes)", 7),
+        ObjectSpec("chair", "armchair 26 x 26 x 43 cm: two ladder sides of 3 windows under armrests (6 holes), handle slot in the back (1 hole)", 7),
         ObjectSpec("scissors", "closed scissors, two finger rings (7.2 cm free diameter), 17 cm blade", 2),
         ObjectSpec("toy", "ring (7 cm, tube 1.7 cm) with knobs, spikes and ridges: one hole, intricate surface", 1),
         ObjectSpec("sphere", "solid ball, radius 6 cm (control, no hole)", 0),

@@ -157,7 +157,7 @@ STANDOFFS = (0.15, 0.12, 0.18, 0.20)
 GOAL_TILTS = tuple(float(a) for a in np.deg2rad(
     (0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 80.0, -80.0, 100.0, -100.0, 120.0, -120.0, 140.0, -140.0,
      160.0, -160.0, 180.0)))
-MAX_GOALS = 4  # collision-free pre-grasp poses handed to the planner (in preference order)
+MAX_GOALS = 8  # collision-free pre-grasp poses handed to the planner (in preference order)
 SPHERE_CANDIDATES = 64  # seeded directions tried for starts on the START_DISTANCE sphere
 MAX_SPHERE_STARTS = 6  # collision-free sphere starts handed to the planner
 DISTANCE_CAP = 0.03  # m, signed-distance queries look this far (beyond: a lower bound)

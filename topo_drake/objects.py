@@ -180,9 +180,9 @@ def _cup_unit() -> trimesh.Trimesh:
     return _union([shell] + parts)
 
 
-# Chair 28 x 26 x 48 cm: seat 2 cm thick at 24 cm, round legs 2.2 cm, round stretchers 1.8 cm.
-# Holes: the back (posts, one slat, top rail) has 2; the stretchers (a ring joining the four
-# legs plus a middle cross stretcher) give 5 below the seat: genus 7. Every hole is >= 9.6 cm wide.
+# Chair 26 x 26 x 43 cm, an armchair with ladder sides: seat 1.6 cm thick at 11 cm; per side a
+# ladder of 1 cm bars with three 18.6 x 7.4 cm windows under a 7.2 cm armrest; a 9.6 x 6.4 cm
+# handle slot in the solid back: genus 7. Stable edge limits 4.4-5.5 cm (models/objects/README.md).
 CHAIR = dict(width=0.26, depth=0.26, seat_height=0.11, seat_thickness=0.016, leg=0.02,
              ladder_inset=0.058, ladder_end=0.028, bar_thickness=0.01, bar_height=0.018, window=0.074,
              sill=0.024, arm_width=0.072, arm_thickness=0.016, back_thickness=0.02, back_height=0.19,

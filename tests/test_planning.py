@@ -264,6 +264,38 @@ def test_rrt_approach_around_a_wall(torus_wall):
     assert np.array_equal(np.array(again.path_poses), np.array(res.path_poses))
 
 
+def test_goal_region_and_goal_starts(torus_wall):
+    """Goals: the heuristic orientation turned about T_i (fingers in Pi_i), palm centre 12-20 cm
+    from M_i on the turned approach axis. Goal starts: each goal's orientation, palm centre on
+    the 50 cm sphere on the same line from M_i (checked with scipy's rotations)."""
+    from scipy.spatial.transform import Rotation
+
+    system, target, _, initial_configuration, _ = torus_wall
+    hand = system.hand
+    X0, _ = system.scene.pose_u_from(initial_configuration(system, target)[0])
+    goals = planning.pregrasp_poses(target, X0.rotation().matrix(), hand)
+    starts = planning.goal_start_poses(target, goals, hand)
+    assert len(goals) == len(starts) == len(planning.GOAL_TILTS) * len(planning.STANDOFFS)
+
+    def centre_axis(x, q):
+        R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
+        return x + R @ hand.palm_centre_P, R @ hand.approach_axis_P, R
+
+    tilts = []
+    for (xg, qg), (xs, qs) in zip(goals, starts):
+        cg, ag, Rg = centre_axis(xg, qg)
+        cs, _, Rs = centre_axis(xs, qs)
+        np.testing.assert_allclose(Rs, Rg, atol=1e-12)
+        assert 0.12 - 1e-9 <= np.linalg.norm(cg - target.M) <= 0.20 + 1e-9
+        np.testing.assert_allclose(target.M - cg, np.linalg.norm(target.M - cg) * ag, atol=1e-9)  # faces M_i
+        assert abs(ag @ target.T) < 1e-9  # the approach axis stays in Pi_i
+        assert np.linalg.norm(cs - target.M) == pytest.approx(0.5, abs=1e-9)
+        np.testing.assert_allclose(cs - target.M, (cg - target.M) * 0.5 / np.linalg.norm(cg - target.M), atol=1e-9)
+        tilts.append(np.degrees(np.arctan2(np.cross(target.V1, ag) @ target.T, ag @ target.V1)))
+    # turned by every |tilt| of GOAL_TILTS, up to 180 degrees (approaching from the loop's centre)
+    assert sorted({abs(round(t)) for t in tilts}) == sorted({abs(round(np.degrees(t))) for t in planning.GOAL_TILTS})
+
+
 def test_rrt_approach_direct_when_free(torus_wall):
     """The segment across the loop has the wall behind the torus: the straight motion is the path."""
     from topo_drake.control.task_map import SegmentTarget

@@ -175,7 +175,7 @@ def test_cup_scale(scale):
 def test_committed_meshes_equal_generator():
     for name in PROCEDURAL:
         path = objects.mesh_path(name)
-        assert path == REPO / "models" / "objects" / f"{name}.obj"
+        assert path == REPO / "topo_drake" / "models" / "objects" / f"{name}.obj"
         stored = trimesh.load(path, process=False, force="mesh")
         made = objects.get_mesh(name)
         assert stored.faces.shape == made.faces.shape, name

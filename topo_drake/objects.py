@@ -31,6 +31,7 @@ import argparse
 import functools
 import math
 import types
+from importlib import resources
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +42,7 @@ import trimesh
 from topo_drake.errors import InputError, ParameterError
 
 #: models/objects/ of the repository (committed meshes and the vendored YCB scans).
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models" / "objects"
+MODELS_DIR = Path(str(resources.files("topo_drake") / "models" / "objects"))
 
 #: The paper's cup-size sweep (Fig. 6): 40 % to 140 %.
 CUP_SCALE_RANGE = (0.4, 1.4)

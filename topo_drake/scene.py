@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,7 @@ from topo_drake.errors import GeometryError, InputError, ParameterError
 from topo_drake.hands import Hand, get_hand
 from topo_drake.hands.base import MODELS_DIR
 
-SYSTEMS_DIR = Path(__file__).resolve().parents[1] / "systems"
+SYSTEMS_DIR = Path(str(resources.files("topo_drake") / "scenarios"))
 PACKAGE_NAME = "topo_drake_models"
 _kV = JacobianWrtVariable.kV
 

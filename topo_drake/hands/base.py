@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from topo_drake.errors import InputError, ParameterError
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+MODELS_DIR = Path(str(resources.files("topo_drake") / "models"))
 
 
 @dataclass(frozen=True)

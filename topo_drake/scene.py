@@ -45,10 +45,9 @@ from pydrake.systems.framework import DiagramBuilder
 from topo_drake.collision import ConvexDecomposition, convex_decomposition
 from topo_drake.errors import GeometryError, InputError, ParameterError
 from topo_drake.hands import Hand, get_hand
-from topo_drake.hands.base import MODELS_DIR
+from topo_drake.packages import PACKAGE_NAME, configure_package_map  # noqa: F401
 
 SYSTEMS_DIR = Path(str(resources.files("topo_drake") / "scenarios"))
-PACKAGE_NAME = "topo_drake_models"
 _kV = JacobianWrtVariable.kV
 
 
@@ -296,7 +295,7 @@ class HandScene:
     def _add_hand(self) -> None:
         parser = Parser(self.plant, self.scene_graph)
         parser.SetStrictParsing()
-        parser.package_map().Add(PACKAGE_NAME, str(MODELS_DIR))
+        configure_package_map(parser.package_map())
         records: list[str] = []
 
         class _Capture(logging.Handler):

@@ -8,8 +8,9 @@ import pytest
 
 from topo_drake import cli
 from topo_drake.errors import ParameterError
-from topo_drake.experiments import (EXPERIMENTS, MUG_CAMERA, PAPER, ExperimentConfig, add_experiment_parser,
-                                    config_from_args, partial_view, run_experiment)
+from topo_drake.cli import add_experiment_parser, config_from_args
+from topo_drake.experiments import (EXPERIMENTS, MUG_CAMERA, PAPER, ExperimentConfig,
+                                    partial_view, run_experiment)
 
 
 def _parser():

@@ -137,8 +137,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write a self-contained HTML 3-D replay (Meshcat recording) of the best grasp")
     p.set_defaults(func=cmd_grasp)
 
-    from topo_drake.experiments import add_experiment_parser
-
     add_experiment_parser(sub, parents=[verbosity])
     return parser
 
@@ -313,6 +311,85 @@ def cmd_grasp(args) -> int:
     if args.meshcat and sys.stdin.isatty():
         input("Meshcat shows the last grasp; press Enter to exit. ")
     log.info("done in %.2f s", time.perf_counter() - t0)
+    return 0
+
+
+# ----------------------------------------------------------------------------- experiment
+def add_experiment_parser(subparsers, parents=None):
+    """Register ``topo-drake experiment {scale-sweep,objects,real-mug,all}`` on cli's subparsers.
+
+    parents: argparse parents (the CLI's verbosity options); default: cli's own.
+    """
+    from topo_drake.experiments import EXPERIMENTS
+
+    if parents is None:
+        parents = [_verbosity_parent(False)]
+    p = subparsers.add_parser(
+        "experiment", parents=parents, help="reproduce the paper's experiments (Sec. IV)",
+        description="Run one of the paper's experiments (or all) and write results/<name>/ with results.json, "
+                    "table.csv, report.md and the figures. scale-sweep: the cup at 40 to 140 per cent (Fig. 6, 7); "
+                    "objects: five objects, both approach modes (Fig. 8, 9); real-mug: the YCB mug from one "
+                    "camera, scaled by 2.5 and at real size (Fig. 10).")
+    p.add_argument("name", choices=EXPERIMENTS + ("all",), metavar="NAME",
+                   help="scale-sweep, objects, real-mug or all")
+    p.add_argument("--quick", action="store_true",
+                   help="reduced versions for CI (fewer scales/objects/points, coarse grasp targets, 2 workers)")
+    p.add_argument("--out", metavar="DIR", default="results", help="output folder (default results/)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    g = p.add_argument_group("input")
+    g.add_argument("--points", type=_positive_int, default=None,
+                   help="override the paper's point count (real-mug: visible points)")
+    g.add_argument("--noise", type=_float, default=None, help="override the paper's noise sigma (m)")
+    g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    add_loops_arguments(p)
+    add_grasp_arguments(p)
+    for action in p._actions:  # experiments choose their approach modes unless told
+        if action.dest == "approach":
+            action.default = None
+            action.help = "only this approach mode (default: objects every available mode, the others straight)"
+    p.set_defaults(func=cmd_experiment)
+    return p
+
+
+def config_from_args(args):
+    """ExperimentConfig from the parsed ``experiment`` options."""
+    from topo_drake.experiments import ExperimentConfig
+
+    if getattr(args, "check_exact", False):
+        log.warning("note: --check-exact is ignored by the experiments")
+    if getattr(args, "hand", "barrett") != "barrett":
+        from topo_drake.hands import get_hand
+
+        get_hand(args.hand)
+    return ExperimentConfig(
+        quick=args.quick, seed=args.seed, workers=args.workers, controller=args.controller, hand=args.hand,
+        approaches=(args.approach,) if args.approach else None, segment_length=args.segment_length,
+        epsilon=args.epsilon, exact=args.exact, min_diameter=args.min_diameter, points=args.points,
+        noise=args.noise, figures=not args.no_figures,
+        progress=not getattr(args, "quiet", False) and sys.stderr.isatty())
+
+
+def cmd_experiment(args) -> int:
+    """Handler of ``topo-drake experiment``: run, print the tables, write the folders."""
+    from pathlib import Path
+
+    from topo_drake.experiments import EXPERIMENTS, run_experiment, write_experiment
+    from topo_drake.report import ensure_dir
+
+    config = config_from_args(args)
+    ensure_dir(args.out)
+    names = EXPERIMENTS if args.name == "all" else (args.name,)
+    quiet = getattr(args, "quiet", False)
+    command = "topo-drake experiment " + args.name + (" --quick" if args.quick else "")
+    for name in names:
+        exp = run_experiment(name, config)
+        written = write_experiment(exp, args.out, command=command)
+        if not quiet:
+            print(f"== {exp.title}", flush=True)
+            print(exp.table())
+            for n in exp.notes:
+                print(f"- {n}")
+            print(f"wrote {Path(args.out) / name}/ ({len(written)} files) in {exp.seconds:.0f} s", flush=True)
     return 0
 
 

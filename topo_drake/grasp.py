@@ -271,6 +271,47 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+@dataclass
+class SegmentWork:
+    """What every segment of an object's graspable loops needs, computed once per object.
+
+    surface: the filtered Delaunay boundary surface (trimesh) for the straight-line test and
+    the planner; collision_mesh: the object's surface for Drake; decomposition: its convex
+    pieces; loop_vertices: {loop index: (s, 3) vertices (m)}; items: one
+    (loop, segment, SegmentTarget, approach, seed) per grasp target; seconds: set-up time.
+    """
+
+    surface: object
+    collision_mesh: object
+    decomposition: object
+    loop_vertices: dict
+    items: list
+    seconds: float
+
+
+def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: str = APPROACHES[0],
+                     seed: int = 0, max_segment_length: float = MAX_SEGMENT_LENGTH,
+                     scenario: str = "barrett") -> SegmentWork:
+    """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``."""
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.scene import load_scenario
+    from topo_drake.topology import segment_frames
+
+    t0 = time.perf_counter()
+    surface = loops_result.complex.boundary_surface()
+    collision_mesh = mesh if mesh is not None else surface
+    decomposition = convex_decomposition(collision_mesh, load_scenario(scenario).object.get("vhacd"))
+    items = []
+    loop_vertices = {k: loops_result.loops[k].vertices for k in chosen}
+    for k in chosen:
+        frames = segment_frames(subdivide_loop(loop_vertices[k], max_segment_length))
+        for i in range(len(frames.M)):
+            items.append((k, i, SegmentTarget.from_frames(frames, i), approach, seed))
+    return SegmentWork(surface=surface, collision_mesh=collision_mesh, decomposition=decomposition,
+                       loop_vertices=loop_vertices, items=items, seconds=time.perf_counter() - t0)
+
+
 def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str = "barrett",
                               approach: str = APPROACHES[0], controller: str = "diffik",
                               epsilon="auto", seed: int = 0, params=None, workers: int | None = None,
@@ -302,10 +343,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     Raises:
         NoLoopsError: no graspable loop.
     """
-    from topo_drake.collision import convex_decomposition
-    from topo_drake.control.task_map import SegmentTarget
-    from topo_drake.scene import load_scenario
-    from topo_drake.topology import find_loops, segment_frames
+    from topo_drake.topology import find_loops
 
     if approach not in APPROACHES:
         raise ParameterError(f"unknown approach {approach!r}; choose one of: {', '.join(APPROACHES)}")
@@ -318,20 +356,12 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     chosen = [k for k, lp in enumerate(loops_result.loops) if lp.graspable and (loops is None or k in loops)]
     if not chosen:
         raise NoLoopsError(f"no graspable loop ({len(loops_result.loops)} loops found, none the hand can close around)")
-    t0 = time.perf_counter()
-    surface = loops_result.complex.boundary_surface()
-    collision_mesh = mesh if mesh is not None else surface
-    decomposition = convex_decomposition(collision_mesh, load_scenario(scenario).object.get("vhacd"))
-    t_setup = time.perf_counter() - t0
-    items = []
-    loop_vertices = {k: loops_result.loops[k].vertices for k in chosen}
-    for k in chosen:
-        frames = segment_frames(subdivide_loop(loop_vertices[k], max_segment_length))
-        for i in range(len(frames.M)):
-            items.append((k, i, SegmentTarget.from_frames(frames, i), approach, seed))
+    work = prepare_segments(loops_result, chosen, mesh=mesh, approach=approach, seed=seed,
+                            max_segment_length=max_segment_length, scenario=scenario)
+    items = work.items
     n_workers = 1 if meshcat else max(1, min(workers or default_workers(), len(items)))
-    init = (collision_mesh, decomposition, hand, controller, params, surface, loop_vertices, stop_rule, meshcat,
-            verbose, scenario)
+    init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface, work.loop_vertices,
+            stop_rule, meshcat, verbose, scenario)
     t0 = time.perf_counter()
     results = list(_map(items, init, n_workers, progress, meshcat))
     t_control = time.perf_counter() - t0
@@ -339,7 +369,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     return GraspResult(
         loops=loops_result, hypotheses=[h for h in results if h.accepted],
         rejected=[h for h in results if not h.accepted], approach=approach, controller=controller,
-        hand=hand, seconds={"setup": t_setup, "hypotheses": t_control, "total": time.perf_counter() - t_all,
+        hand=hand, seconds={"setup": work.seconds, "hypotheses": t_control, "total": time.perf_counter() - t_all,
                             "workers": n_workers})
 
 

@@ -30,13 +30,15 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import integrate  # noqa: E402
 
-from topo_drake import invariants as inv  # noqa: E402
-from topo_drake.invariants import (  # noqa: E402
+from topo_drake.invariants import (  # noqa: E402  # noqa: E402
     gauss_linking,
     gauss_linking_gradient,
     gauss_linking_many,
+    linking,
     plane_basis,
+    projected,
     projected_winding,
+    winding,
     winding_number,
     winding_number_gradient,
 )
@@ -82,20 +84,20 @@ def quadrature_pairs(a, b, n_pairs: int):
     return total / (4 * np.pi)
 
 
-_FAST_PATHS = ("_winding_small", "_projected_small", "_normalized_small")
+_FAST_PATHS = ((winding, "winding_small"), (projected, "_projected_small"), (linking, "_normalized_small"))
 
 
 @contextlib.contextmanager
 def general_path():
     """Switch the small-input fast paths off (every call takes the general path)."""
-    saved = {name: getattr(inv, name) for name in _FAST_PATHS}
-    for name in saved:
-        setattr(inv, name, lambda *a, **k: None)
+    saved = {(module, name): getattr(module, name) for module, name in _FAST_PATHS}
+    for module, name in saved:
+        setattr(module, name, lambda *a, **k: None)
     try:
         yield
     finally:
-        for name, fn in saved.items():
-            setattr(inv, name, fn)
+        for (module, name), fn in saved.items():
+            setattr(module, name, fn)
 
 
 def per_call(fns: dict, rounds: int) -> dict:

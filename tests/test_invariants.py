@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from scipy import integrate
 from scipy.spatial.transform import Rotation
 
-from topo_drake import invariants as inv
 from topo_drake.errors import GeometryError, ParameterError
 from topo_drake.invariants import (
     gauss_linking,
@@ -29,6 +28,10 @@ from topo_drake.invariants import (
     winding_number,
     winding_number_gradient,
 )
+from topo_drake.invariants import linking as lnk
+from topo_drake.invariants import linking_kernel as kern
+from topo_drake.invariants import projected as prj
+from topo_drake.invariants import winding as wnd
 
 SEEDS = st.integers(min_value=0, max_value=2**32 - 1)
 FAST = settings(max_examples=25, deadline=None)
@@ -123,7 +126,7 @@ def min_distance(a, b, closed_a, closed_b):
     b0, b1 = segments(b, closed_b)
     i, j = np.meshgrid(np.arange(len(a0)), np.arange(len(b0)), indexing="ij")
     i, j = i.ravel(), j.ravel()
-    return float(inv._segment_distance(a0[i], a1[i], b0[j], b1[j]).min())
+    return float(kern._segment_distance(a0[i], a1[i], b0[j], b1[j]).min())
 
 
 def central_fd(f, x, h=1e-6):
@@ -546,9 +549,9 @@ def test_fast_kernel_matches_plain_per_pair_evaluation(block):
     for _ in range(5):
         a = random_walk(rng, int(rng.integers(2, 400)), step=0.1)
         b = random_walk(rng, int(rng.integers(2, 400)), step=0.1)
-        (pa, pb), _ = inv._normalize(a, b)
-        fast = inv._linking_rows(pa, pb, block=block)
-        plain, _ = inv._linking_rows_grad(pa, pb)
+        (pa, pb), _ = kern.normalize(a, b)
+        fast = kern.linking_rows(pa, pb, block=block)
+        plain, _ = lnk._linking_rows_grad(pa, pb)
         assert np.allclose(fast, plain, atol=1e-12)
 
 
@@ -644,9 +647,9 @@ def test_fast_kernel_falls_back_when_grouped_products_underflow():
     rng = np.random.default_rng(21)
     a = random_walk(rng, 60, step=0.1)
     b = random_walk(rng, 70, step=0.1, offset=(0.05, 0.0, 0.0))
-    (pa, pb), _ = inv._normalize(a, b)
-    ref = inv._linking_rows(pa, pb, block=4096)
-    tiny = inv._linking_rows(pa * 1e-40, pb * 1e-40, block=4096)
+    (pa, pb), _ = kern.normalize(a, b)
+    ref = kern.linking_rows(pa, pb, block=4096)
+    tiny = kern.linking_rows(pa * 1e-40, pb * 1e-40, block=4096)
     assert np.allclose(tiny, ref, atol=1e-12)
 
 
@@ -677,11 +680,11 @@ def _assert_same_outcome(fast, general):
 
 
 @contextlib.contextmanager
-def _general(monkeypatch, *names):
-    """Context in which the named fast paths always defer to the general path."""
+def _general(monkeypatch, *paths):
+    """Context in which the fast paths (module, name) always defer to the general path."""
     with monkeypatch.context() as m:
-        for name in names:
-            m.setattr(inv, name, lambda *a, **k: None)
+        for module, name in paths:
+            m.setattr(module, name, lambda *a, **k: None)
         yield
 
 
@@ -720,11 +723,11 @@ def test_winding_fast_path_is_bit_identical_to_general_path(seed, monkeypatch):
         cases.append((p, centre, bool(rng.integers(2))))
     fast = [[_outcome(f, p, c, closed) for f in (winding_number, winding_number_gradient)]
             for p, c, closed in cases]
-    with _general(monkeypatch, "_winding_small"):
+    with _general(monkeypatch, (wnd, "winding_small")):
         for (p, c, closed), got in zip(cases, fast):
             for f, out in zip((winding_number, winding_number_gradient), got):
                 _assert_same_outcome(out, _outcome(f, p, c, closed))
-    n_fast = sum(inv._winding_small(p, None if c == (0.0, 0.0) else c, closed, True) is not None
+    n_fast = sum(wnd.winding_small(p, None if c == (0.0, 0.0) else c, closed, True) is not None
                  for p, c, closed in cases if isinstance(c, tuple))
     assert n_fast > 40  # the comparison exercised the fast path
 
@@ -766,10 +769,10 @@ def test_projected_winding_fast_path_is_bit_identical_to_general_path(seed, monk
             x[..., 0, :] = origin + rng.normal() * normal
         cases.append((x, origin, normal, basis, bool(rng.integers(2)), bool(rng.integers(2))))
     fast = [_outcome(projected_winding, x, o, nv, e, closed, g) for x, o, nv, e, closed, g in cases]
-    with _general(monkeypatch, "_projected_small", "_winding_small"):
+    with _general(monkeypatch, (prj, "_projected_small"), (wnd, "winding_small")):
         for case, got in zip(cases, fast):
             _assert_same_outcome(got, _outcome(projected_winding, *case))
-    assert sum(inv._projected_small(*c) is not None for c in cases) > 25
+    assert sum(prj._projected_small(*c) is not None for c in cases) > 25
 
 
 def test_small_plane_basis_is_bit_identical():
@@ -781,7 +784,7 @@ def test_small_plane_basis_is_bit_identical():
         if k % 7 == 0:
             n[int(rng.integers(3))] = -n[int(rng.integers(3))]  # ties in |n_k|
         unit = n / np.linalg.norm(n)
-        assert np.array_equal(inv._plane_basis_small(unit), plane_basis(unit))
+        assert np.array_equal(prj._plane_basis_small(unit), plane_basis(unit))
 
 
 def _random_linking_pair(rng):
@@ -819,7 +822,7 @@ def test_linking_fast_front_is_bit_identical_to_general_path(seed, monkeypatch):
     fns = (gauss_linking, gauss_linking_gradient)
     fast = [[_outcome(f, *c) for f in fns] for c in cases]
     fast_many = [_outcome(gauss_linking_many, *c) for c in many]
-    with _general(monkeypatch, "_normalized_small"):
+    with _general(monkeypatch, (lnk, "_normalized_small")):
         for case, got in zip(cases, fast):
             for f, out in zip(fns, got):
                 _assert_same_outcome(out, _outcome(f, *case))
@@ -836,15 +839,15 @@ def test_small_pair_kernel_is_bit_identical_to_plain_block_pairs():
         b = random_walk(rng, int(rng.integers(2, 40)), offset=rng.normal(size=3) * 0.5)
         if k % 10 == 0:
             b[1] = 0.5 * (a[0] + a[1])
-        (P, Q), _ = inv._normalize(a, b)
+        (P, Q), _ = kern.normalize(a, b)
         s, t = P[1:] - P[:-1], Q[1:] - Q[:-1]
 
         def plain():
-            _, _, N, D1, D2 = inv._block_pairs(P, Q, s, t, 0, len(s), 0, len(t))
-            inv._check_touching(P, Q, s, t, 0, len(s), 0, len(t), N)
+            _, _, N, D1, D2 = kern.block_pairs(P, Q, s, t, 0, len(s), 0, len(t))
+            kern.check_touching(P, Q, s, t, 0, len(s), 0, len(t), N)
             return (np.arctan2(N, D1) + np.arctan2(N, D2)).sum(axis=1)
 
-        _assert_same_outcome(_outcome(inv._small_rows, P, Q, s, t), _outcome(plain))
+        _assert_same_outcome(_outcome(kern._small_rows, P, Q, s, t), _outcome(plain))
 
 
 def test_fast_paths_raise_no_numpy_warnings_on_bad_input():
@@ -869,10 +872,10 @@ def test_controller_sized_inputs_take_the_fast_paths():
     origin, normal = np.array([0.01, 0.0, 0.02]), np.array([0.3, -0.2, 1.0])
     basis = plane_basis(normal)
     uv = (curves - origin) @ basis.T
-    assert inv._winding_small(uv, None, False, True) is not None
-    assert inv._projected_small(curves, origin, normal, basis, False, True) is not None
-    assert inv._projected_small(curves, origin, normal, None, False, False) is not None
+    assert wnd.winding_small(uv, None, False, True) is not None
+    assert prj._projected_small(curves, origin, normal, basis, False, True) is not None
+    assert prj._projected_small(curves, origin, normal, None, False, False) is not None
     loop = circle3d(25, (0.3, 0, 0), X, Y, radius=0.1)
-    assert inv._normalized_small((curves.reshape(-1, 3), loop), (False, True)) is not None
+    assert lnk._normalized_small((curves.reshape(-1, 3), loop), (False, True)) is not None
     w, g = winding_number_gradient(uv)
     assert_grad_close(g, np.stack([central_fd(winding_number, uv)[k, k] for k in range(2)]))

@@ -116,7 +116,7 @@ def test_persistence_alive_counts_equal_betti_curve():
 
 
 def test_large_problem_reduction_path_gives_the_same_pairs(monkeypatch):
-    import topo_drake.topology.homology as H
+    import topo_drake.topology.persistence as H
 
     ref = h1_persistence(DelaunayFiltration(CLOUDS[4]))
     monkeypatch.setattr(H, "_BITSET_MAX_ROWS", 0)  # force sets ...

@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from topo_drake.errors import GeometryError, ParameterError
 from topo_drake.topology import (
     DelaunayFiltration,
+    Loop,
     betti_numbers,
     filtered_delaunay,
     find_loops,
@@ -19,7 +20,7 @@ from topo_drake.topology import (
     segment_frames,
     shortest_loops,
 )
-from topo_drake.topology.loops import INSTANT_RATIO, Loop, _free_window, class_plateaus, tangency
+from topo_drake.topology.edge_limit import INSTANT_RATIO, _free_window, class_plateaus, tangency
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -291,11 +292,12 @@ def test_paper_epsilon_and_persistence_data():
 
 
 def test_plots_write_pngs(tmp_path):
+    from topo_drake.report import save_figure
     from topo_drake.topology.plot import plot_loops, plot_persistence
 
     res = find_loops(_torus_cloud(600), epsilon="auto")
-    a = plot_loops(res, tmp_path / "loops.png")
-    b = plot_persistence(res, tmp_path / "pers.png")
+    a = save_figure(plot_loops(res), tmp_path / "loops.png")
+    b = save_figure(plot_persistence(res), tmp_path / "pers.png")
     for f in (a, b):
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10000
 

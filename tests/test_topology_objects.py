@@ -3,7 +3,7 @@ with a random rotation, default auto edge limit; every seed must give the expect
 
 The YCB mug at real size is at the limit of what 2100 points resolve: its handle hole dies
 (at 15-19.7 mm) only 5-40 % after the last sampling gap of the surface, so it is found on
-a short plateau by the tunnel test (``topo_drake.topology.loops.auto_edge_limit``, tier
+a short plateau by the tunnel test (``topo_drake.topology.edge_limit.auto_edge_limit``, tier
 "tunnel"); every other object has a stable plateau (or none, for the genus-0 controls).
 """
 

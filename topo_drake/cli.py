@@ -230,11 +230,12 @@ def cmd_loops(args) -> int:
         write_json(args.json, data)
         log.info("wrote %s", args.json)
     if args.plot or args.plot_persistence:
+        from topo_drake.report import save_figure
         from topo_drake.topology import plot
 
         for path, draw in ((args.plot, plot.plot_loops), (args.plot_persistence, plot.plot_persistence)):
             if path:
-                draw(result, path)
+                save_figure(draw(result), path, dpi=110)
                 log.info("wrote %s", path)
     log.info("done in %.2f s", time.perf_counter() - t0)
     return 0

@@ -496,8 +496,8 @@ def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
         if key not in seen_loops and r.loops_result is not None:
             seen_loops.add(key)
             path = out_dir / f"loops_{_slug(key)}.png"
-            plot.plot_loops(r.loops_result, path, title=f"{key}: {len(r.loops)} loop{'' if len(r.loops) == 1 else 's'}")
-            written.append(path)
+            title = f"{key}: {len(r.loops)} loop{'' if len(r.loops) == 1 else 's'}"
+            written.append(save_figure(plot.plot_loops(r.loops_result, title=title), path, dpi=110))
         if r.result is not None:
             written.append(save_figure(fig.plot_start_poses(r.result, r.points), out_dir / f"start_poses_{_slug(r.label)}.png"))
             written.append(save_figure(fig.plot_grasps(r.result, r.points), out_dir / f"grasps_{_slug(r.label)}.png"))

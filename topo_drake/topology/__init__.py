@@ -1,33 +1,24 @@
-"""Topology of point clouds (paper Sec. III-A): filtered Delaunay complex, Z/2 homology,
-shortest H1 basis (loops), graspable filter, per-segment frames, automatic edge limit.
+"""Topology of point clouds (paper Sec. III-A): filtered Delaunay complex (``complex``), Z/2
+homology (``homology``), H1 persistence (``persistence``), the automatic edge limit (``edge_limit``), a shortest H1 basis
+(``basis``), per-segment frames and the hand-size filter (``frames``), and the pipeline from
+points to loops (``loops``).
 
 Pure numpy/scipy; plotting (``topo_drake.topology.plot``) imports matplotlib lazily.
 """
 
+from topo_drake.topology.basis import Loop, shortest_loops
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, filtered_delaunay
-from topo_drake.topology.homology import (
-    Annotation,
-    BettiCurve,
-    Persistence,
-    annotation,
-    betti_curve,
-    betti_numbers,
-    h1_persistence,
-)
-from topo_drake.topology.loops import (
+from topo_drake.topology.edge_limit import ScaleChoice, auto_edge_limit
+from topo_drake.topology.frames import (
     HAND_MIN_DIAMETER,
-    PAPER_EPSILON,
-    Loop,
-    LoopsResult,
-    ScaleChoice,
     SegmentFrames,
-    auto_edge_limit,
-    find_loops,
     graspable_filter,
     min_inner_diameter,
     segment_frames,
-    shortest_loops,
 )
+from topo_drake.topology.homology import Annotation, BettiCurve, annotation, betti_curve, betti_numbers
+from topo_drake.topology.loops import PAPER_EPSILON, LoopsResult, find_loops
+from topo_drake.topology.persistence import Persistence, h1_persistence
 
 __all__ = [
     "Annotation", "BettiCurve", "DelaunayFiltration", "FilteredComplex", "HAND_MIN_DIAMETER", "Loop",

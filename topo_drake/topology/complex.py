@@ -14,7 +14,6 @@ by the tetrahedron with the smaller index, or by its only tetrahedron on the hul
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -148,14 +147,6 @@ class DelaunayFiltration:
         idx = np.minimum(idx, len(self.edge_keys) - 1)
         return np.where(self.edge_keys[idx] == key, idx, -1)
 
-    @cached_property
-    def nearest_neighbour_distance(self) -> np.ndarray:
-        """(N,) distance of every point to its nearest neighbour (a Delaunay edge), metres."""
-        out = np.full(self.n_points, np.inf)
-        np.minimum.at(out, self.edges[:, 0], self.edge_length)
-        np.minimum.at(out, self.edges[:, 1], self.edge_length)
-        return out
-
     def complex(self, max_edge: float) -> "FilteredComplex":
         """The sub-complex of all simplices whose every edge is <= ``max_edge`` (metres)."""
         lim = check_max_edge(max_edge)
@@ -203,10 +194,6 @@ class FilteredComplex:
     def edge_length(self) -> np.ndarray:
         """(E,) Euclidean length of every kept edge, metres."""
         return self.filtration.edge_length[self.edge_mask]
-
-    @property
-    def euler_characteristic(self) -> int:
-        return len(self.points) - len(self.edges) + len(self.triangles) - len(self.tetrahedra)
 
     def boundary_triangles(self) -> np.ndarray:
         """(B,3) triangles of exactly one kept tetrahedron (oriented outwards) plus kept

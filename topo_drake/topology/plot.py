@@ -1,4 +1,5 @@
-"""Figures for loops (matplotlib, Agg backend, imported lazily).
+"""Figures for loops (matplotlib, Agg backend, imported lazily); each function returns the
+matplotlib figure, which the caller saves (``topo_drake.report.save_figure``) or shows.
 
 ``plot_loops``: a picture like the paper's Fig. 5 (points on the left; the filtered Delaunay
 complex's boundary surface with the loops in colour on the right), units metres.
@@ -7,8 +8,6 @@ chosen edge limit and its b1 plateau, next to the Betti curve b1(L).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 
@@ -35,18 +34,17 @@ def _equal_axes(ax, pts: np.ndarray) -> None:
     ax.set_zlabel("z (m)")
 
 
-def _finish(fig, path, title: str | None) -> Path:
-    """Title, layout, and an atomic PNG write (``report.save_figure``, which closes the figure)."""
-    from topo_drake.report import save_figure
-
+def _finish(fig, title: str | None):
+    """Title and layout of a finished figure."""
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    return save_figure(fig, path, dpi=110)
+    return fig
 
 
-def plot_loops(result, path, title: str | None = None, max_faces: int = 20000) -> Path:
-    """Write a PNG of the points, the complex and the loops of a ``LoopsResult``."""
+def plot_loops(result, *, title: str | None = None, max_faces: int = 20000):
+    """A figure of the points, the complex and the loops of a ``LoopsResult`` (at most
+    ``max_faces`` boundary triangles drawn)."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     plt = _pyplot()
@@ -75,11 +73,11 @@ def plot_loops(result, path, title: str | None = None, max_faces: int = 20000) -
     if result.loops:
         ax2.legend(loc="upper left", fontsize=8)
     _equal_axes(ax2, pts)
-    return _finish(fig, path, title)
+    return _finish(fig, title)
 
 
-def plot_persistence(result, path, title: str | None = None) -> Path:
-    """Write a PNG of the H1 persistence diagram (births vs deaths, cm) and the b1 curve."""
+def plot_persistence(result, *, title: str | None = None):
+    """A figure of the H1 persistence diagram (births vs deaths, cm) and the b1 curve."""
     from topo_drake.topology.homology import betti_curve
 
     plt = _pyplot()
@@ -117,4 +115,4 @@ def plot_persistence(result, path, title: str | None = None) -> Path:
     ax2.set_ylabel("b1(L)")
     ax2.set_title("Betti curve of the edge-length filtration")
     ax2.legend(loc="upper right", fontsize=8)
-    return _finish(fig, path, title)
+    return _finish(fig, title)

@@ -197,7 +197,7 @@ def main() -> None:
                  "yes" if rate_cpu >= 1e7 else "NO"))
     for n in (16, 128):  # small problems: per-call overhead
         sa, sb = linked_polygons(n, seed=1)
-        w_s, c_s, _ = timed(lambda: gauss_linking(sa, sb, True, True), args.repeats * 5)
+        w_s, c_s, _ = timed(lambda sa=sa, sb=sb: gauss_linking(sa, sb, True, True), args.repeats * 5)
         rows.append((f"gauss_linking, {n} x {n} segments", f"{w_s * 1e3:.3f} ms",
                      f"{c_s * 1e3:.3f} ms", f"{n * n / c_s:.3g} pairs/s", "-", "-"))
 

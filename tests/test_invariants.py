@@ -842,7 +842,7 @@ def test_small_pair_kernel_is_bit_identical_to_plain_block_pairs():
         (P, Q), _ = kern.normalize(a, b)
         s, t = P[1:] - P[:-1], Q[1:] - Q[:-1]
 
-        def plain():
+        def plain(P=P, Q=Q, s=s, t=t):
             _, _, N, D1, D2 = kern.block_pairs(P, Q, s, t, 0, len(s), 0, len(t))
             kern.check_touching(P, Q, s, t, 0, len(s), 0, len(t), N)
             return (np.arctan2(N, D1) + np.arctan2(N, D2)).sum(axis=1)

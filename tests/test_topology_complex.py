@@ -17,8 +17,10 @@ def _cloud(n=300, seed=0):
 def _brute(points, L):
     """Simplices of the Delaunay triangulation whose every edge is <= L, by enumeration."""
     tets = np.sort(Delaunay(points).simplices, axis=1)
+
     def ok(s):
         return all(np.linalg.norm(points[a] - points[b]) <= L for a, b in itertools.combinations(s, 2))
+
     faces = {k: set() for k in (2, 3, 4)}
     for t in tets.tolist():
         for k in (2, 3, 4):
@@ -51,8 +53,13 @@ def test_filtration_values_and_edge_lookup():
     f = DelaunayFiltration(p)
     e = f.edges
     assert np.allclose(f.edge_length, np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1))
-    tv = np.max([np.linalg.norm(p[f.triangles[:, i]] - p[f.triangles[:, j]], axis=1)
-                 for i, j in [(0, 1), (0, 2), (1, 2)]], axis=0)
+    tv = np.max(
+        [
+            np.linalg.norm(p[f.triangles[:, i]] - p[f.triangles[:, j]], axis=1)
+            for i, j in [(0, 1), (0, 2), (1, 2)]
+        ],
+        axis=0,
+    )
     assert np.allclose(f.triangle_value, tv)
     assert np.array_equal(f.edge_id(e[:, 1], e[:, 0]), np.arange(len(e)))
     # every interior triangle has two tetrahedra, each hull triangle one

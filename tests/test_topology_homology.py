@@ -92,7 +92,11 @@ def test_h1_persistence_equals_gudhi(i):
     st = gudhi.SimplexTree()
     for v in range(f.n_points):
         st.insert([v], 0.0)
-    for arr, val in ((f.edges, f.edge_length), (f.triangles, f.triangle_value), (f.tetrahedra, f.tetrahedron_value)):
+    for arr, val in (
+        (f.edges, f.edge_length),
+        (f.triangles, f.triangle_value),
+        (f.tetrahedra, f.tetrahedron_value),
+    ):
         for s, x in zip(arr.tolist(), val.tolist()):
             st.insert(s, x)
     st.make_filtration_non_decreasing()

@@ -229,7 +229,9 @@ def test_min_inner_diameter_of_a_circle_and_the_filter():
     for r in (0.01, 0.05):
         X = np.c_[r * np.cos(t), r * np.sin(t), np.zeros_like(t)]
         assert np.isclose(min_inner_diameter(X), 2 * r * np.cos(np.pi / 64))
-    small = Loop(vertices=np.c_[0.01 * np.cos(t), 0.01 * np.sin(t), 0 * t], indices=np.arange(64), length=0.063)
+    small = Loop(
+        vertices=np.c_[0.01 * np.cos(t), 0.01 * np.sin(t), 0 * t], indices=np.arange(64), length=0.063
+    )
     big = Loop(vertices=np.c_[0.05 * np.cos(t), 0.05 * np.sin(t), 0 * t], indices=np.arange(64), length=0.31)
     out = graspable_filter([small, big], hand_min_diameter=0.03)
     assert len(out) == 2  # reported, not dropped
@@ -247,7 +249,15 @@ def test_result_schema_and_summary():
     assert d["betti"][:2] == [1, 1] and d["betti"] == list(res.betti)
     assert set(d["seconds"]) >= {"complex", "homology", "loops", "total"}
     (lp,) = d["loops"]
-    assert {"length", "vertices", "graspable", "reason", "vertex_count", "indices", "min_inner_diameter"} <= set(lp)
+    assert {
+        "length",
+        "vertices",
+        "graspable",
+        "reason",
+        "vertex_count",
+        "indices",
+        "min_inner_diameter",
+    } <= set(lp)
     assert len(lp["vertices"]) == lp["vertex_count"] and len(lp["vertices"][0]) == 3
     lines = res.summary_lines()
     assert lines[0] == "points: 900"
@@ -316,7 +326,9 @@ def test_plateau_counts_plus_instantaneous_equal_betti_curve():
     pl = class_plateaus(f)
     assert np.all(pl.instant_deaths < INSTANT_RATIO * pl.instant_births)
     mid = np.sqrt(pl.lo * pl.hi)
-    inst = ((pl.instant_births[None, :] <= mid[:, None]) & (pl.instant_deaths[None, :] > mid[:, None])).sum(axis=1)
+    inst = ((pl.instant_births[None, :] <= mid[:, None]) & (pl.instant_deaths[None, :] > mid[:, None])).sum(
+        axis=1
+    )
     b1 = np.array([betti_numbers(f.complex(L))[1] for L in mid])
     assert np.array_equal(pl.count + inst, b1)
     assert np.all(pl.hi[:-1] == pl.lo[1:]) and pl.count[-1] == 0

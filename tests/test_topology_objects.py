@@ -15,7 +15,16 @@ from scipy.spatial.transform import Rotation
 from topo_drake.objects import get_mesh
 from topo_drake.topology import find_loops
 
-EXPECTED = {"torus": 1, "double_torus": 2, "cup": 1, "scissors": 2, "chair": 7, "toy": 1, "sphere": 0, "box": 0}
+EXPECTED = {
+    "torus": 1,
+    "double_torus": 2,
+    "cup": 1,
+    "scissors": 2,
+    "chair": 7,
+    "toy": 1,
+    "sphere": 0,
+    "box": 0,
+}
 SEEDS = range(10)
 
 

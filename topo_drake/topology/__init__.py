@@ -1,9 +1,9 @@
-"""Topology of point clouds (paper Sec. III-A): filtered Delaunay complex (``complex``), Z/2
-homology (``homology``), H1 persistence (``persistence``), the automatic edge limit (``edge_limit``), a shortest H1 basis
-(``basis``), per-segment frames and the hand-size filter (``frames``), and the pipeline from
-points to loops (``loops``).
+"""Topology of point clouds (paper Sec. III-A).
 
-Pure numpy/scipy; plotting (``topo_drake.topology.plot``) imports matplotlib lazily.
+``complex``: the filtered Delaunay complex; ``homology``: Z/2 Betti numbers and the H1
+annotation; ``persistence``: H1 persistence pairs; ``edge_limit``: the automatic edge limit;
+``basis``: a shortest H1 basis (the loops); ``frames``: per-segment frames and the hand-size
+filter; ``loops``: the pipeline from points to loops; ``plot``: figures (matplotlib, lazy).
 """
 
 from topo_drake.topology.basis import Loop, shortest_loops
@@ -21,8 +21,26 @@ from topo_drake.topology.loops import PAPER_EPSILON, LoopsResult, find_loops
 from topo_drake.topology.persistence import Persistence, h1_persistence
 
 __all__ = [
-    "Annotation", "BettiCurve", "DelaunayFiltration", "FilteredComplex", "HAND_MIN_DIAMETER", "Loop",
-    "LoopsResult", "PAPER_EPSILON", "Persistence", "ScaleChoice", "SegmentFrames", "annotation",
-    "auto_edge_limit", "betti_curve", "betti_numbers", "filtered_delaunay", "find_loops", "graspable_filter",
-    "h1_persistence", "min_inner_diameter", "segment_frames", "shortest_loops",
+    "Annotation",
+    "BettiCurve",
+    "DelaunayFiltration",
+    "FilteredComplex",
+    "HAND_MIN_DIAMETER",
+    "Loop",
+    "LoopsResult",
+    "PAPER_EPSILON",
+    "Persistence",
+    "ScaleChoice",
+    "SegmentFrames",
+    "annotation",
+    "auto_edge_limit",
+    "betti_curve",
+    "betti_numbers",
+    "filtered_delaunay",
+    "find_loops",
+    "graspable_filter",
+    "h1_persistence",
+    "min_inner_diameter",
+    "segment_frames",
+    "shortest_loops",
 ]

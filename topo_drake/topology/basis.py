@@ -93,7 +93,9 @@ def _graph(cx: FilteredComplex, ann: Annotation) -> _Graph:
     u, v = cx.edges[:, 0], cx.edges[:, 1]
     w = cx.filtration.edge_length[eid]
     g = csr_matrix((np.concatenate([w, w]), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(n, n))
-    return _Graph(n=n, csr=g, words=ann.words, u=u, v=v, w=w, ew=ann.words[eid], eid=eid, filtration=cx.filtration)
+    return _Graph(
+        n=n, csr=g, words=ann.words, u=u, v=v, w=w, ew=ann.words[eid], eid=eid, filtration=cx.filtration
+    )
 
 
 def _tree_path_annotation(gr: _Graph, pred: np.ndarray) -> np.ndarray:
@@ -151,7 +153,12 @@ def _candidates(gr: _Graph, roots: np.ndarray, chunk: int = 128, limit: float = 
                 preds[r] = pred[j]
     if not out_len:
         nw = gr.words.shape[1]
-        return (np.zeros(0), np.zeros((0, nw), np.uint64), np.zeros(0, np.int64), np.zeros(0, np.int64)), preds
+        return (
+            np.zeros(0),
+            np.zeros((0, nw), np.uint64),
+            np.zeros(0, np.int64),
+            np.zeros(0, np.int64),
+        ), preds
     L = np.concatenate(out_len)
     Wd = np.concatenate(out_w)
     R = np.concatenate(out_r)

@@ -91,13 +91,18 @@ class DelaunayFiltration:
         n = len(self.points)
         # qhull is faster on spatially coherent input (~15 % at 30k points): feed it the
         # points sorted along their widest axis and map the vertex ids back
-        perm = np.argsort(self.points[:, int(np.argmax(np.ptp(self.points, axis=0)))], kind="stable") \
-            if n >= SPATIAL_SORT_MIN else None
+        perm = (
+            np.argsort(self.points[:, int(np.argmax(np.ptp(self.points, axis=0)))], kind="stable")
+            if n >= SPATIAL_SORT_MIN
+            else None
+        )
         try:
             dt = Delaunay(self.points if perm is None else self.points[perm])
         except QhullError as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else "qhull error"
-            raise PointCloudError(f"Delaunay tetrahedralization failed (points flat or degenerate?): {first}") from None
+            raise PointCloudError(
+                f"Delaunay tetrahedralization failed (points flat or degenerate?): {first}"
+            ) from None
         simp = dt.simplices.astype(np.int64)
         if perm is not None:
             simp = perm[simp]
@@ -147,7 +152,7 @@ class DelaunayFiltration:
         idx = np.minimum(idx, len(self.edge_keys) - 1)
         return np.where(self.edge_keys[idx] == key, idx, -1)
 
-    def complex(self, max_edge: float) -> "FilteredComplex":
+    def complex(self, max_edge: float) -> FilteredComplex:
         """The sub-complex of all simplices whose every edge is <= ``max_edge`` (metres)."""
         lim = check_max_edge(max_edge)
         em = self.edge_length <= lim

@@ -73,8 +73,15 @@ class ScaleChoice:
     tier: str = ""
 
     def to_dict(self) -> dict:
-        return {"limit": self.limit, "plateau": list(self.plateau), "window": list(self.window), "b1": int(self.b1),
-                "rule": self.rule, "tier": self.tier, "noise_peak": self.peak}
+        return {
+            "limit": self.limit,
+            "plateau": list(self.plateau),
+            "window": list(self.window),
+            "b1": int(self.b1),
+            "rule": self.rule,
+            "tier": self.tier,
+            "noise_peak": self.peak,
+        }
 
 
 @dataclass
@@ -108,8 +115,9 @@ def class_plateaus(filtration: DelaunayFiltration) -> Plateaus:
     lo = ev[starts]
     hi = np.r_[ev[starts[1:]], max(diag, float(filtration.edge_length.max()) * 1.000001)]
     count = cnt[starts]
-    return Plateaus(lo=lo, hi=hi, count=count, peak=int(np.argmax(count)),
-                    instant_births=b[inst], instant_deaths=d[inst])
+    return Plateaus(
+        lo=lo, hi=hi, count=count, peak=int(np.argmax(count)), instant_births=b[inst], instant_deaths=d[inst]
+    )
 
 
 def _free_window(lo: float, hi: float, ib: np.ndarray, idd: np.ndarray):
@@ -176,9 +184,15 @@ def auto_edge_limit(filtration: DelaunayFiltration, evaluate=None) -> tuple[Scal
     peak = float(pl.lo[pl.peak])
 
     def choice(i, window, rule, tier):
-        return ScaleChoice(limit=float(np.sqrt(window[0] * window[1])), plateau=(float(pl.lo[i]), float(pl.hi[i])),
-                           b1=int(pl.count[i]), rule=rule, peak=peak, window=(float(window[0]), float(window[1])),
-                           tier=tier)
+        return ScaleChoice(
+            limit=float(np.sqrt(window[0] * window[1])),
+            plateau=(float(pl.lo[i]), float(pl.hi[i])),
+            b1=int(pl.count[i]),
+            rule=rule,
+            peak=peak,
+            window=(float(window[0]), float(window[1])),
+            tier=tier,
+        )
 
     def ranked(mask):
         sel = np.flatnonzero(mask)
@@ -204,12 +218,15 @@ def auto_edge_limit(filtration: DelaunayFiltration, evaluate=None) -> tuple[Scal
             evaluated = evaluate(ch.limit)
             loops = evaluated[2]
             tree = tree if tree is not None else cKDTree(filtration.points)
-            if len(loops) == ch.b1 and all(tangency(filtration.points, lp.vertices, tree) <= TUNNEL_MAX_TANGENCY
-                                           for lp in loops):
+            if len(loops) == ch.b1 and all(
+                tangency(filtration.points, lp.vertices, tree) <= TUNNEL_MAX_TANGENCY for lp in loops
+            ):
                 return ch, evaluated
     for i in ranked(after & (pl.count == 0)) + ranked(pl.count == 0):
         w = _free_window(pl.lo[i], pl.hi[i], pl.instant_births, pl.instant_deaths)
         if w is not None:
-            return choice(i, w, "no loops above the sampling-noise peak (longest b1 = 0 plateau)", "none"), None
+            return choice(
+                i, w, "no loops above the sampling-noise peak (longest b1 = 0 plateau)", "none"
+            ), None
     i = int(np.argmax(r))  # pragma: no cover - every filtration ends in a free b1 = 0 stretch
     return choice(i, (pl.lo[i], pl.hi[i]), "longest plateau", "none"), None

@@ -105,7 +105,9 @@ def check_hand_min_diameter(value) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(f"hand_min_diameter must be a non-negative number in metres, got {value!r}") from None
+        raise ParameterError(
+            f"hand_min_diameter must be a non-negative number in metres, got {value!r}"
+        ) from None
     if not np.isfinite(v) or v < 0:
         raise ParameterError(f"hand_min_diameter must be a non-negative number in metres, got {value!r}")
     return v

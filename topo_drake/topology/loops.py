@@ -84,8 +84,10 @@ class LoopsResult:
             lines.append(f"loop {i}: length {lp.length * 100:.1f} cm, {lp.vertex_count} vertices, {status}")
         if self.check_exact is not None:
             ce = self.check_exact
-            lines.append(f"check exact: fast basis {100 * (ce['ratio'] - 1):.2f} % longer than the exact one "
-                         f"({ce['fast_total']:.4f} m vs {ce['exact_total']:.4f} m)")
+            lines.append(
+                f"check exact: fast basis {100 * (ce['ratio'] - 1):.2f} % longer than the exact one "
+                f"({ce['fast_total']:.4f} m vs {ce['exact_total']:.4f} m)"
+            )
         s = self.seconds
         lines.append("seconds: " + ", ".join(f"{k} {v:.3f}" for k, v in s.items()))
         return lines
@@ -101,7 +103,9 @@ def _parse_epsilon(epsilon):
         try:
             epsilon = float(e)
         except ValueError:
-            raise ParameterError(f"epsilon must be 'auto' or a positive edge limit in metres, got {epsilon!r}") from None
+            raise ParameterError(
+                f"epsilon must be 'auto' or a positive edge limit in metres, got {epsilon!r}"
+            ) from None
     return check_max_edge(epsilon)
 
 
@@ -175,7 +179,21 @@ def find_loops(
             "exact_lengths": [float(lp.length) for lp in ex],
             "seconds": time.perf_counter() - a,
         }
-    seconds = {"complex": t_complex, "homology": t_homology, "loops": t_loops,
-               "total": time.perf_counter() - t0 - (ce["seconds"] if ce else 0.0)}
-    return LoopsResult(n_points=len(filt.points), epsilon=float(lim), epsilon_mode=mode, betti=betti, loops=loops,
-                       seconds=seconds, scale=scale, check_exact=ce, complex=cx, filtration=filt)
+    seconds = {
+        "complex": t_complex,
+        "homology": t_homology,
+        "loops": t_loops,
+        "total": time.perf_counter() - t0 - (ce["seconds"] if ce else 0.0),
+    }
+    return LoopsResult(
+        n_points=len(filt.points),
+        epsilon=float(lim),
+        epsilon_mode=mode,
+        betti=betti,
+        loops=loops,
+        seconds=seconds,
+        scale=scale,
+        check_exact=ce,
+        complex=cx,
+        filtration=filt,
+    )

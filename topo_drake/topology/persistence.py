@@ -168,7 +168,11 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
     b = f.edge_length[pos[col_pivot[paired]]]
     d = f.triangle_value[neg[paired]]
     keep = d > b
-    out = Persistence(births=b[keep], deaths=d[keep], birth_edges=pos[col_pivot[paired]][keep],
-                      death_triangles=neg[paired][keep])
+    out = Persistence(
+        births=b[keep],
+        deaths=d[keep],
+        birth_edges=pos[col_pivot[paired]][keep],
+        death_triangles=neg[paired][keep],
+    )
     filtration._persistence = out
     return out

@@ -60,14 +60,22 @@ def plot_loops(result, *, title: str | None = None, max_faces: int = 20000):
     if len(faces) > max_faces:
         faces = faces[np.random.default_rng(0).choice(len(faces), max_faces, replace=False)]
     if len(faces):
-        poly = Poly3DCollection(pts[faces], facecolor=(0.75, 0.78, 0.85, 0.35), edgecolor=(0.4, 0.4, 0.5, 0.15),
-                                linewidths=0.2)
+        poly = Poly3DCollection(
+            pts[faces], facecolor=(0.75, 0.78, 0.85, 0.35), edgecolor=(0.4, 0.4, 0.5, 0.15), linewidths=0.2
+        )
         ax2.add_collection3d(poly)
     for i, lp in enumerate(result.loops):
         v = np.vstack([lp.vertices, lp.vertices[:1]])
         ls = "-" if lp.graspable else "--"
-        ax2.plot(v[:, 0], v[:, 1], v[:, 2], ls, color=_COLOURS[i % len(_COLOURS)], linewidth=2.5,
-                 label=f"loop {i}: {lp.length * 100:.1f} cm" + ("" if lp.graspable else " (too small)"))
+        ax2.plot(
+            v[:, 0],
+            v[:, 1],
+            v[:, 2],
+            ls,
+            color=_COLOURS[i % len(_COLOURS)],
+            linewidth=2.5,
+            label=f"loop {i}: {lp.length * 100:.1f} cm" + ("" if lp.graspable else " (too small)"),
+        )
     b0, b1, b2 = result.betti
     ax2.set_title(f"filtered Delaunay, edge limit {result.epsilon * 100:.2f} cm, b = ({b0}, {b1}, {b2})")
     if result.loops:
@@ -92,7 +100,14 @@ def plot_persistence(result, *, title: str | None = None):
     ax1.axhline(e, color="#d62728", linestyle="--", linewidth=1, label=f"edge limit {e:.2f} cm")
     ax1.axvline(e, color="#d62728", linestyle="--", linewidth=1)
     alive = (b <= e) & (d > e)
-    ax1.scatter(b[alive], d[alive], s=40, facecolors="none", edgecolors="#d62728", label=f"alive at limit ({alive.sum()})")
+    ax1.scatter(
+        b[alive],
+        d[alive],
+        s=40,
+        facecolors="none",
+        edgecolors="#d62728",
+        label=f"alive at limit ({alive.sum()})",
+    )
     ax1.set_xlim(0, top)
     ax1.set_ylim(0, top)
     ax1.set_xlabel("birth: edge length (cm)")
@@ -109,7 +124,9 @@ def plot_persistence(result, *, title: str | None = None):
     ax2.axvline(e, color="#d62728", linestyle="--", linewidth=1, label=f"edge limit {e:.2f} cm")
     if result.scale is not None:
         lo, hi = result.scale.plateau
-        ax2.axvspan(lo * 100, hi * 100, color="#d62728", alpha=0.12, label=f"chosen plateau b1 = {result.scale.b1}")
+        ax2.axvspan(
+            lo * 100, hi * 100, color="#d62728", alpha=0.12, label=f"chosen plateau b1 = {result.scale.b1}"
+        )
         ax2.axvline(result.scale.peak * 100, color="0.5", linestyle=":", label="sampling-noise peak")
     ax2.set_xlabel("edge limit L (cm)")
     ax2.set_ylabel("b1(L)")

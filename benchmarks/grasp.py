@@ -31,8 +31,9 @@ def main() -> None:
     from topo_drake.collision import convex_decomposition
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.control.task_map import SegmentTarget, evaluate_task_map
-    from topo_drake.grasp import generate_grasp_hypotheses, initial_configuration, subdivide_loop
+    from topo_drake.grasp import generate_grasp_hypotheses, subdivide_loop
     from topo_drake.io import load_points
+    from topo_drake.planning import initial_configuration
     from topo_drake.topology import find_loops, segment_frames
 
     cloud = load_points(args.object)

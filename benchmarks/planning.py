@@ -46,9 +46,13 @@ def chair_problem(scale: float, seed: int):
 
 
 def one_run(system, surface, targets, seed: int, budget: float):
-    from topo_drake.grasp import initial_configuration
-    from topo_drake.planning import (OBSTRUCTION_DISTANCE, clear_planning_caches, rrt_approach,
-                                     straight_line_obstruction)
+    from topo_drake.planning import (
+        OBSTRUCTION_DISTANCE,
+        clear_planning_caches,
+        initial_configuration,
+        rrt_approach,
+        straight_line_obstruction,
+    )
 
     clear_planning_caches()
     rows, literal = [], []

@@ -8,7 +8,8 @@ pytest.importorskip("pydrake")
 from topo_drake.control.controllers import ControllerParams, DiffIKController, JacobianTransposeController, task_error
 from topo_drake.control.diagram import GraspDiagram, StopRule
 from topo_drake.control.task_map import SegmentTarget, TopologyTaskMap, collision_potential, evaluate_task_map
-from topo_drake.grasp import initial_configuration, subdivide_loop
+from topo_drake.grasp import subdivide_loop
+from topo_drake.planning import initial_configuration
 from topo_drake.invariants import projected_winding
 from topo_drake.objects import get_mesh
 from topo_drake.topology import find_loops, segment_frames

@@ -17,16 +17,14 @@ from scipy.spatial import cKDTree
 
 from topo_drake import planning
 from topo_drake.errors import ParameterError
-from topo_drake.scene import pose_to_list
 from topo_drake.planning import (
     PLANNERS,
     HandClearance,
-    interpolate_poses,
+    initial_configuration,
     plan_approach,
-    quaternion_angle,
     rrt_approach,
-    straight_line_obstruction,
 )
+from topo_drake.poses import interpolate_poses, pose_arrays, pose_to_list, quaternion_angle
 
 pytestmark = pytest.mark.xdist_group("drake_planning")
 
@@ -128,7 +126,7 @@ def wall_paths(wall_scene):
 def test_wall_blocks_the_straight_motion(wall_scene):
     scene, _ = wall_scene
     checker = HandClearance(scene)
-    s, g = planning._pose_arrays(WALL_START), planning._pose_arrays(WALL_GOAL)
+    s, g = pose_arrays(WALL_START), pose_arrays(WALL_GOAL)
     assert checker.valid(*s) and checker.valid(*g)
     assert not checker.motion_free(*s, *g)
 
@@ -183,12 +181,12 @@ def test_motion_check_resolution_catches_a_thin_plate():
     plate = trimesh.creation.box(extents=[0.001, 0.4, 0.4])
     scene = HandScene(plate)
     checker = HandClearance(scene)
-    s, g = planning._pose_arrays(_pose([-0.5, 0, 0], FACING_X)), planning._pose_arrays(_pose([0.5, 0, 0], FACING_X))
+    s, g = pose_arrays(_pose([-0.5, 0, 0], FACING_X)), pose_arrays(_pose([0.5, 0, 0], FACING_X))
     assert checker.valid(*s) and checker.valid(*g)
     assert not checker.motion_free(*s, *g)
     assert checker.queries < 0.25 * (1.0 / 0.005)  # certified skipping far from the plate
     # a motion parallel to the plate, 10 cm away, is free
-    a, b = planning._pose_arrays(_pose([-0.22, -0.3, 0], FACING_X)), planning._pose_arrays(_pose([-0.22, 0.3, 0], FACING_X))
+    a, b = pose_arrays(_pose([-0.22, -0.3, 0], FACING_X)), pose_arrays(_pose([-0.22, 0.3, 0], FACING_X))
     assert checker.motion_free(*a, *b)
 
 
@@ -224,7 +222,7 @@ def torus_wall():
     blocks farther than 30 cm from M_i."""
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.control.task_map import SegmentTarget
-    from topo_drake.grasp import initial_configuration, subdivide_loop
+    from topo_drake.grasp import subdivide_loop
     from topo_drake.io import load_points
     from topo_drake.objects import get_mesh
     from topo_drake.topology import find_loops, segment_frames

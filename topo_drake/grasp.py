@@ -5,10 +5,10 @@ For each graspable loop gamma and each segment (X_i, X_{i+1}):
 1. start pose (Sec. IV): the palm centre 50 cm from M_i along -V_i1, facing M_i, the
    fingers in Pi_i, turned so that the initial winding numbers are positive;
 2. approach: ``rrt`` (default) plans a collision-free path of the open hand with OMPL to a
-   pre-grasp pose near M_i (``planning.rrt_approach``), from the heuristic start or another
+   pre-grasp pose near M_i (``planning.approach.rrt_approach``), from the heuristic start or another
    start on the 50 cm sphere; ``straight`` rejects the start when the line to M_i meets the
    filtered Delaunay surface beyond the bar the loop runs around (the paper's test,
-   ``planning.straight_line_obstruction``);
+   ``planning.straight_line.straight_line_obstruction``);
 3. control in topology coordinates (``topo_drake.control``) until the windings stop rising;
 4. auto-grasp (``topo_drake.autograsp``);
 5. score: the Gauss linking integral of each control curve (open) with the loop (closed).
@@ -148,24 +148,6 @@ def linking_scores(curves, loop_vertices) -> np.ndarray:
         return gauss_linking_many(stack + np.array([0.0, 0.0, 1e-6]), loop_vertices, closed_a=False, closed_b=True)
 
 
-def initial_configuration(system, target, distance=None):
-    """The paper's start pose for ``target``: (q (nq,), windings (l,)), the roll with the larger
-    (positive) initial windings."""
-    from topo_drake.planning import START_DISTANCE, start_position, start_rotation
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    hand = system.hand
-    best = None
-    for flip in (False, True):
-        R = start_rotation(target, flip, hand)
-        x = start_position(target, R, hand.palm_centre_P, START_DISTANCE if distance is None else distance)
-        q = system.scene.q_from(RigidTransform(RotationMatrix(R), x), hand.open_u)
-        w = system.task_coordinates(q, target)[: len(hand.control_curves)]
-        if best is None or w.min() > best[1].min():
-            best = (q, w)
-    return best
-
-
 def segment_seed(seed: int, k: int, i: int) -> int:
     """The planner's seed for segment i of loop k (deterministic, independent of workers)."""
     return int((seed * 1_000_003 + k * 10_007 + i) % (2**31 - 1))
@@ -173,14 +155,12 @@ def segment_seed(seed: int, k: int, i: int) -> int:
 
 def _approach(system, target, surface, approach: str, q0, seed: int, hyp: GraspHypothesis):
     """Where the controller starts (q (nq,)), or None with ``hyp.reason`` set (start rejected)."""
-    from topo_drake.planning import straight_line_obstruction
+    from topo_drake.planning import rrt_approach, straight_line_obstruction  # pydrake, OMPL: heavy
 
     x_start = system.scene.pose_u_from(q0)[0].translation()
     blocked = straight_line_obstruction(surface, x_start, target.M)
     hyp.straight_line_accepted = blocked is None
     if approach == "rrt":
-        from topo_drake.planning import rrt_approach
-
         plan = rrt_approach(system, target, surface, seed=seed, **system.planner_options)
         hyp.approach_path = plan.path_poses
         hyp.planning_seconds = float(plan.planning_seconds)
@@ -204,7 +184,8 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
                   stop_rule=None, seed: int = 0) -> GraspHypothesis:
     """Procedure 1's body for segment i of loop k: start, approach, control, auto-grasp, score."""
     from topo_drake.autograsp import auto_grasp
-    from topo_drake.scene import pose_to_list
+    from topo_drake.planning import initial_configuration
+    from topo_drake.poses import pose_to_list
 
     t0 = time.perf_counter()
     q0, w0 = initial_configuration(system, target)

@@ -137,7 +137,7 @@ def autograsp_frames(scene, q_before, q_after, closing, n: int = AUTOGRASP_FRAME
 
 
 def _approach_frames(scene, path_poses, u, n: int) -> list[np.ndarray]:
-    from topo_drake.planning import interpolate_poses
+    from topo_drake.poses import interpolate_poses
 
     poses = [np.asarray(p, dtype=np.float64) for p in path_poses]
     if len(poses) == 1:
@@ -154,11 +154,11 @@ def _approach_frames(scene, path_poses, u, n: int) -> list[np.ndarray]:
 
 
 def _start_configuration(system, target, start_pose) -> np.ndarray:
-    """The start q (nq,) exactly as Procedure 1 computes it (``grasp.initial_configuration``),
+    """The start q (nq,) exactly as Procedure 1 computes it (``planning.initial_configuration``),
     when it is the recorded start pose; else the recorded pose with the open hand. (The
     controller run is sensitive to the last bit of q0, so the replay rebuilds it the same way.)"""
-    from topo_drake.grasp import initial_configuration
-    from topo_drake.scene import as_pose, pose_to_list
+    from topo_drake.planning import initial_configuration
+    from topo_drake.poses import as_pose, pose_to_list
 
     q0, _ = initial_configuration(system, target)
     if np.allclose(pose_to_list(system.scene.pose_u_from(q0)[0]), start_pose, atol=1e-9):
@@ -183,7 +183,7 @@ def _pose_q_candidates(scene, pose, u) -> list[np.ndarray]:
 
 def _deviation(scene, q, pose, u) -> float:
     """max |difference| (m / rad) between q's palm pose and u and the recorded ones (nan if none)."""
-    from topo_drake.scene import as_pose
+    from topo_drake.poses import as_pose
 
     if not pose or not u:
         return float("nan")
@@ -207,7 +207,6 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None,
     """
     from topo_drake.autograsp import auto_grasp
     from topo_drake.control.task_map import SegmentTarget
-    from topo_drake.scene import as_pose
 
     if not _field(hypothesis, "accepted", False):
         raise ParameterError("this start pose was rejected: there is no grasp to replay "

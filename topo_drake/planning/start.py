@@ -1,0 +1,154 @@
+"""Where the hand starts and where it heads: the paper's start pose and the pre-grasp goals.
+
+Paper Sec. IV: for segment i the hand starts ``START_DISTANCE`` = 50 cm from M_i along the
+half-line through M_i defined by -V_i1, oriented towards M_i, with the fingers along the
+plane Pi_i so that the initial winding numbers are positive (``initial_configuration``).
+
+Hand frame convention (``topo_drake.hands``): the approach axis is the palm normal; the
+fingers close in planes whose normal (``Hand.closing_plane_normal_P``) is set along T_i, so
+that the fingers move in Pi_i.
+
+The approach planner (``topo_drake.planning.approach``) also uses the goal region
+``pregrasp_poses`` (the heuristic orientation turned about T_i, 12-20 cm from M_i) and other
+starts on the 50 cm sphere (``goal_start_poses``, ``sphere_start_poses``).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from topo_drake.poses import quaternion_wxyz, rotate, rotation_about
+
+START_DISTANCE = 0.5  # m (paper Sec. IV)
+#: Pre-grasp stand-offs (m): palm centre to M_i along the approach axis; the open Barrett hand
+#: reaches ~8.5 cm past its palm centre, so its fingertips stop 1.5-11.5 cm short of M_i.
+STANDOFFS = (0.15, 0.12, 0.18, 0.20)
+#: Approach directions of the goal region: V_i1 turned about T_i by these angles (rad), so the
+#: fingers stay in Pi_i and the winding sign of the heuristic orientation is kept; nearest the
+#: paper's direction first, then round to the side (a rail inside a ladder is reached from
+#: beside it, at +-90 degrees) and to the far side of the loop (180).
+GOAL_TILTS = tuple(float(a) for a in np.deg2rad(
+    (0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 80.0, -80.0, 100.0, -100.0, 120.0, -120.0, 140.0, -140.0,
+     160.0, -160.0, 180.0)))
+SPHERE_CANDIDATES = 64  # seeded directions tried for starts on the START_DISTANCE sphere
+
+
+def start_rotation(target, flip: bool = False, hand=None) -> np.ndarray:
+    """Palm rotation R_WP (3,3) facing M_i: approach axis = V_i1, finger-plane normal = +-T_i.
+
+    Args:
+        target: ``SegmentTarget`` (M, T, V1, V2).
+        flip: turn the hand by 180 degrees about its approach axis (the other winding sign).
+        hand: the ``Hand`` whose palm-frame axes are used (its approach axis and the normal
+            of its fingers' closing planes; default: +z and +x, as for the Barrett hand).
+    """
+    a_P = np.array([0.0, 0.0, 1.0]) if hand is None else np.asarray(hand.approach_axis_P, float)
+    n_P = np.array([1.0, 0.0, 0.0]) if hand is None else np.asarray(hand.closing_plane_normal_P, float)
+    b_P = np.cross(a_P, n_P)
+    s = -1.0 if flip else 1.0
+    # map palm axes (n, b, a) to world (s T, s (V1 x T), V1): right-handed since a = n x b
+    n_W = s * np.asarray(target.T, float)
+    a_W = np.asarray(target.V1, float)
+    b_W = np.cross(a_W, n_W)
+    P = np.stack([n_P, b_P, a_P], axis=1)
+    W = np.stack([n_W, b_W, a_W], axis=1)
+    return W @ P.T
+
+
+def start_position(target, rotation: np.ndarray, palm_centre_P, distance: float = START_DISTANCE) -> np.ndarray:
+    """Palm origin (3,) so that the palm centre lies ``distance`` metres from M_i along -V_i1."""
+    centre_W = np.asarray(target.M, float) - distance * np.asarray(target.V1, float)
+    return centre_W - rotation @ np.asarray(palm_centre_P, float)
+
+
+def initial_configuration(system, target, distance=None):
+    """The paper's start pose for ``target``: (q (nq,), windings (l,)), the roll with the larger
+    (positive) initial windings.
+
+    Args:
+        system: ``GraspDiagram`` (its scene, hand and ``task_coordinates``).
+        target: ``SegmentTarget``. distance: palm centre to M_i (m), default ``START_DISTANCE``.
+    """
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    hand = system.hand
+    best = None
+    for flip in (False, True):
+        R = start_rotation(target, flip, hand)
+        x = start_position(target, R, hand.palm_centre_P, START_DISTANCE if distance is None else distance)
+        q = system.scene.q_from(RigidTransform(RotationMatrix(R), x), hand.open_u)
+        w = system.task_coordinates(q, target)[: len(hand.control_curves)]
+        if best is None or w.min() > best[1].min():
+            best = (q, w)
+    return best
+
+
+def _pose_from(R, centre, palm_centre_P) -> tuple[np.ndarray, np.ndarray]:
+    """(palm origin (3,), quaternion wxyz (4,)) with the palm centre at ``centre``."""
+    return np.asarray(centre, float) - R @ np.asarray(palm_centre_P, float), quaternion_wxyz(R)
+
+
+def pregrasp_poses(target, rotation, hand, standoffs=STANDOFFS, tilts=GOAL_TILTS) -> list:
+    """Candidate pre-grasp poses facing segment i, in preference order: [(x (3,), quat (4,))].
+
+    The heuristic orientation ``rotation`` (3,3) (approach axis V_i1, fingers in Pi_i) turned
+    about T_i by each tilt (rad), with the palm centre ``standoff`` metres from M_i along the
+    turned approach axis: the goal region of the approach planner.
+    """
+    M, T = np.asarray(target.M, float), np.asarray(target.T, float)
+    a_P = np.asarray(hand.approach_axis_P, float)
+    out = []
+    for tilt in tilts:
+        R = rotation_about(T, tilt) @ np.asarray(rotation, float)
+        a_W = R @ a_P
+        for d in standoffs:
+            out.append(_pose_from(R, M - d * a_W, hand.palm_centre_P))
+    return out
+
+
+def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDIDATES,
+                       distance: float = START_DISTANCE) -> list:
+    """Start poses on the sphere of radius ``distance`` around M_i: [(x (3,), quat (4,))].
+
+    ``n`` directions drawn uniformly from a ``numpy`` Generator seeded with ``seed``, sorted by
+    their angle to the paper's start direction -V_i1; each pose faces M_i (approach axis towards
+    it) with the finger-plane normal closest to that of ``rotation`` (the heuristic's roll).
+    """
+    M = np.asarray(target.M, float)
+    R0 = np.asarray(rotation, float)
+    n_P = np.asarray(hand.closing_plane_normal_P, float)
+    normal0 = R0 @ n_P
+    dirs = np.random.default_rng(seed).normal(size=(n, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    dirs = dirs[np.argsort(-(dirs @ -np.asarray(target.V1, float)), kind="stable")]
+    out = []
+    for u in dirs:
+        a = -u  # approach axis: towards M_i
+        nrm = normal0 - (normal0 @ a) * a
+        if np.linalg.norm(nrm) < 1e-6:
+            continue
+        R = start_rotation(SimpleNamespace(T=nrm / np.linalg.norm(nrm), V1=a), False, hand)
+        out.append(_pose_from(R, M + distance * u, hand.palm_centre_P))
+    return out
+
+
+def goal_start_poses(target, goals, hand, distance: float = START_DISTANCE) -> list:
+    """For each goal pose, the start on the ``distance`` sphere around M_i on that goal's own
+    approach line, in the goal's orientation: [(x (3,), quat (4,))], in the goals' order.
+
+    The palm centre sits ``distance`` metres from M_i on the line from M_i through the goal's
+    palm centre, so the hand only translates from the start to the goal: the start the paper's
+    heuristic would give had it approached along the goal's direction instead of V_i1.
+    """
+    M = np.asarray(target.M, float)
+    p_P = np.asarray(hand.palm_centre_P, float)
+    out = []
+    for x, quat in goals:
+        x, quat = np.asarray(x, float), np.asarray(quat, float)
+        c = x + rotate(quat, p_P)
+        d = float(np.linalg.norm(c - M))
+        if d > 1e-9:
+            out.append((x + (c - M) * (distance / d - 1.0), quat))
+    return out

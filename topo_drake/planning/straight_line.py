@@ -1,0 +1,82 @@
+"""The paper's straight-line obstruction test of a start pose (Sec. IV).
+
+The start is rejected (``--approach straight``) when the line from the hand position to M_i
+meets the filtered Delaunay mesh beyond the bar the loop runs around
+(``straight_line_obstruction``). The paper's text says "farther than 30 cm from M_i"
+(``OBSTRUCTION_DISTANCE``), which with the hand 50 cm away cannot produce the rejections the
+paper reports on its cups; that reading stays available as ``min_distance``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from topo_drake.errors import GeometryError
+
+OBSTRUCTION_DISTANCE = 0.3  # m (paper Sec. IV, literal wording; see straight_line_obstruction)
+OWN_SURFACE = 0.01  # m, hits this close to M_i are the surface the loop runs on
+OWN_GAP = 0.005  # m, shorter free stretches inside the bar are cracks of the noisy surface
+
+
+def straight_line_obstruction(mesh, start_point, M, min_distance: float | None = None):
+    """The paper's obstruction test of the line from the hand position to M_i.
+
+    The line is blocked when it meets the object away from the segment itself. Which hits are
+    "the segment itself" (``min_distance``):
+
+    * ``None`` (default): the bar the loop runs around. A ray from M_i along -V_i1 starts on
+      that bar's surface, usually heading into it; the hits up to its first exit from the
+      solid (``mesh`` triangles facing outwards, as ``boundary_surface`` orients them) belong
+      to the bar, every later hit is another part of the object. This is what reproduces the
+      paper's own counts: on its 10-17 cm cups "between 6 and 8 initial poses are rejected
+      because of obstruction by the cup's body" (Sec. IV, Fig. 7), which a 30 cm rule can
+      never do with the hand 50 cm away.
+    * a number (m): the paper's literal wording, hits farther than this from M_i
+      (``OBSTRUCTION_DISTANCE`` = 30 cm).
+
+    Args:
+        mesh: trimesh.Trimesh, the filtered Delaunay boundary surface (or the object mesh).
+        start_point: (3,) hand position (m). M: (3,) segment midpoint (m).
+        min_distance: None, or the distance (m) from M_i within which hits are ignored.
+
+    Returns:
+        None when the approach is free, else the distance (m) from M_i of the farthest hit.
+    """
+    start_point, M = np.asarray(start_point, float), np.asarray(M, float)
+    direction = start_point - M
+    length = float(np.linalg.norm(direction))
+    if length <= 0:
+        raise GeometryError("the hand position coincides with the segment midpoint")
+    direction /= length
+    hits, _, faces = mesh.ray.intersects_location(M[None], direction[None], multiple_hits=True)
+    hits, faces = np.asarray(hits, float).reshape(-1, 3), np.asarray(faces, int).reshape(-1)
+    dist = (hits - M) @ direction
+    inside = dist <= length
+    dist, faces = dist[inside], faces[inside]
+    order = np.argsort(dist)
+    dist, faces = dist[order], faces[order]
+    if min_distance is not None:
+        blocked = dist[dist > min_distance]
+    else:
+        blocked = _beyond_own_bar(dist, mesh.face_normals[faces] @ direction > 0)
+    return float(blocked.max()) if len(blocked) else None
+
+
+def _beyond_own_bar(dist: np.ndarray, exits: np.ndarray) -> np.ndarray:
+    """The hits (sorted distances (k,) m along the ray from M_i, ``exits`` (k,) bool: leaving
+    the solid) that lie beyond the loop's own bar.
+
+    The bar ends at the first of: an exit followed by at least ``OWN_GAP`` of free line (the
+    ray leaves the solid), or an entry farther than ``OWN_SURFACE`` from M_i that does not
+    close a crack (the ray was outside already: it only grazed the bar at M_i, where the
+    noisy surface may report the entry without the exit).
+    """
+    gaps = np.diff(dist)
+    leaving = exits & (np.append(gaps, np.inf) >= OWN_GAP)
+    crack_end = ~exits & np.insert(exits[:-1] & (gaps < OWN_GAP), 0, False)
+    entering = ~exits & (dist > OWN_SURFACE) & ~crack_end
+    ends = np.flatnonzero(leaving | entering)
+    if not len(ends):
+        return dist[:0]
+    k = ends[0]
+    return dist[k + 1:] if leaving[k] else dist[k:]

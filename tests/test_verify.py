@@ -1,0 +1,264 @@
+"""Escape search and hold test on constructed cases whose answers are known by construction.
+
+Hand frame = world frame (palm at the identity). The closed Barrett hand (every flexion at its
+140 degree limit) curls each finger down to the palm, so the space between the palm and the
+curled fingers is a tunnel along the palm x axis closed all round: a ring whose tube runs
+through that tunnel and around the outside of the hand is linked with the hand (caged).
+"""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+pytest.importorskip("pydrake")
+pytest.importorskip("ompl")
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform
+
+from topo_drake.errors import ParameterError
+from topo_drake.hands import get_hand
+from topo_drake.scene import HandScene
+from topo_drake.verify.escape import (
+    RESOLUTION,
+    EscapeChecker,
+    erode_piece,
+    hand_shapes_at,
+    search_escape,
+)
+from topo_drake.verify.hold import Phase, default_protocol, gravity_phases, run_hold
+from topo_drake.verify.plant import build_hold_plant
+from topo_drake.verify.settings import PhysicsSettings, finger_targets, object_inertia
+
+CLOSED = np.array([0.0, math.radians(140), math.radians(140), math.radians(140)])
+FLAT = np.zeros(4)  # fingers stretched out: a flat palm
+PALM_TOP = 0.086  # m, top of the palm's collision geometry (f3 knuckle box)
+
+
+RING = {"major": 0.07, "minor": 0.005, "bottom": 0.094}
+
+
+def ring_mesh(major=RING["major"], minor=RING["minor"], bottom=RING["bottom"]):
+    """A ring in the palm's x-z plane whose lowest tube section (centre at z = bottom) runs
+    through the closed hand's finger tunnel."""
+    ring = trimesh.creation.torus(major, minor, major_sections=64, minor_sections=16)
+    ring.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    ring.apply_translation([0, 0, bottom + major])
+    return ring
+
+
+def ring_pieces(major=RING["major"], minor=RING["minor"], bottom=RING["bottom"], n=32, m=12):
+    """The ring's convex pieces by construction: n tube segments, each the hull of two
+    m-gon cross-sections circumscribing the tube."""
+    out = []
+    s = 1.0 / np.cos(np.pi / m)
+    for k in range(n):
+        pts = []
+        for a in (2 * np.pi * k / n, 2 * np.pi * (k + 1) / n):
+            for b in np.linspace(0, 2 * np.pi, m, endpoint=False):
+                r = major / np.cos(np.pi / n) + minor * s * np.cos(b)
+                pts.append([r * np.cos(a), minor * s * np.sin(b), bottom + major + r * np.sin(a)])
+        out.append(np.array(pts))
+    return out
+
+
+class Pieces:
+    """The pieces of a convex decomposition, for objects whose pieces are known."""
+
+    def __init__(self, pieces):
+        self.pieces = pieces
+
+
+@pytest.fixture(scope="module")
+def hand_scene():
+    return HandScene(None)
+
+
+@pytest.fixture(scope="module")
+def ring():
+    return ring_mesh(), Pieces(ring_pieces())
+
+
+@pytest.fixture(scope="module")
+def block():
+    """A 4 cm cube resting on the flat palm (0.1 mm above it)."""
+    mesh = trimesh.creation.box([0.04, 0.04, 0.04])
+    mesh.apply_translation([0, 0, PALM_TOP + 0.0201])
+    return mesh, Pieces([mesh.vertices])
+
+
+@pytest.fixture(scope="module")
+def ball():
+    """A 3 cm ball 1.5 cm beside the palm's rim."""
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    mesh.apply_translation([0, 0.09, 0.04])
+    return mesh, Pieces([mesh.vertices])
+
+
+# ----------------------------------------------------------------------------- escape search
+def test_ring_on_closed_hand_has_no_escape(hand_scene, ring):
+    mesh, dec = ring
+    shapes = hand_shapes_at(hand_scene, RigidTransform(), CLOSED)
+    res = search_escape(shapes, dec.pieces, mesh.center_mass, budget=2.0, seed=1)
+    assert res.start_penetration == 0.0 and res.shrunk_by == 0.0
+    assert not res.found and res.status == "no escape found"
+    assert res.checks > 200  # it searched
+    assert res.seconds >= 1.9
+
+
+def test_ring_escapes_the_open_hand_within_a_second(hand_scene, ring):
+    mesh, dec = ring
+    shapes = hand_shapes_at(hand_scene, RigidTransform(), hand_scene.hand.open_u)
+    res = search_escape(shapes, dec.pieces, mesh.center_mass, budget=10.0, seed=0)
+    assert res.found and res.status == "escaped"
+    assert res.cpu_seconds < 1.0
+    end = np.array(res.path[-1][:3])
+    assert np.linalg.norm(end - mesh.center_mass) >= 0.5
+    assert res.path_length >= 0.5
+    # every waypoint of the path is collision-free under a fresh checker
+    checker = EscapeChecker(shapes, dec.pieces, mesh.center_mass)
+    assert all(checker.valid(p[:3], p[3:]) for p in res.path)
+
+
+def test_ball_beside_open_hand_escapes(hand_scene, ball):
+    mesh, dec = ball
+    shapes = hand_shapes_at(hand_scene, RigidTransform(), hand_scene.hand.open_u)
+    for planner in ("rrtconnect", "bitstar"):
+        res = search_escape(shapes, dec.pieces, mesh.center_mass, budget=10.0, planner=planner)
+        assert res.found and res.cpu_seconds < 1.0, planner
+
+
+def test_block_on_flat_palm_escapes(hand_scene, block):
+    mesh, dec = block
+    shapes = hand_shapes_at(hand_scene, RigidTransform(), FLAT)
+    res = search_escape(shapes, dec.pieces, mesh.center_mass, budget=10.0)
+    assert res.found and res.cpu_seconds < 1.0
+
+
+def _closed_box_of_plates(inner=0.06, wall=0.003):
+    """Six 3 mm plates enclosing a cube of side ``inner`` about the origin: [(Box, X)]."""
+    h = inner / 2 + wall / 2
+    out = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            size = [inner + 2 * wall] * 3
+            size[axis] = wall
+            p = np.zeros(3)
+            p[axis] = sign * h
+            out.append((Box(*size), RigidTransform(p)))
+    return out
+
+
+def test_resolution_never_jumps_a_3mm_wall():
+    """A cube inside a closed box of 3 mm plates cannot get out; at a coarse resolution the
+    planner jumps the walls (so the test can fail)."""
+    cube = trimesh.creation.box([0.02, 0.02, 0.02])
+    plates = _closed_box_of_plates()
+    fine = search_escape(plates, [cube.vertices], np.zeros(3), budget=1.0, resolution=RESOLUTION)
+    assert not fine.found
+    coarse = search_escape(plates, [cube.vertices], np.zeros(3), budget=5.0, resolution=0.05)
+    assert coarse.found
+
+
+def test_start_penetration_shrinks_the_pieces():
+    cube = trimesh.creation.box([0.02, 0.02, 0.02])
+    plate = [(Box(0.1, 0.1, 0.003), RigidTransform([0, 0, -0.0115 + 0.0005]))]  # 0.5 mm into the cube
+    res = search_escape(plate, [cube.vertices], np.zeros(3), budget=5.0)
+    assert res.start_penetration == pytest.approx(0.0005, abs=1e-5)
+    assert res.shrunk_by == pytest.approx(0.0006, abs=1e-5)
+    assert res.found
+
+
+def test_erode_piece_is_exact_on_a_cube():
+    cube = trimesh.creation.box([0.02, 0.02, 0.02]).vertices
+    out = erode_piece(cube, 0.001)
+    assert np.allclose(np.sort(np.abs(out), axis=0).max(axis=0), 0.009)
+    assert np.allclose(np.abs(out), 0.009)
+    assert erode_piece(cube, 0.011) is None
+
+
+def test_escape_parameters_checked():
+    with pytest.raises(ParameterError):
+        search_escape([], [np.eye(3)], np.zeros(3), planner="prm")
+    with pytest.raises(ParameterError):
+        search_escape([], [np.eye(3)], np.zeros(3), budget=0.0)
+
+
+# ----------------------------------------------------------------------------- hold test
+def test_ring_on_closed_hand_held_at_cage_friction(ring):
+    mesh, dec = ring
+    hold = build_hold_plant(mesh, dec.pieces)
+    res = run_hold(hold, RigidTransform(), CLOSED, 0.05)
+    assert res.held and res.simulated == pytest.approx(8.5)
+    assert res.left_in == ""
+
+
+def test_ball_beside_open_hand_falls(ball):
+    mesh, dec = ball
+    hold = build_hold_plant(mesh, dec.pieces)
+    res = run_hold(hold, RigidTransform(), get_hand("barrett").open_u, 0.5)
+    assert not res.held and not res.firm
+    assert res.left_in.startswith("gravity")
+
+
+def test_block_on_flat_palm_held_under_minus_z_only(block):
+    mesh, dec = block
+    hold = build_hold_plant(mesh, dec.pieces)
+    down = run_hold(hold, RigidTransform(), FLAT, 0.5, protocol=[Phase("settle", 0.5)] + gravity_phases(["-z"]))
+    assert down.held and down.firm and down.max_displacement < 0.002
+    full = run_hold(hold, RigidTransform(), FLAT, 0.5)
+    assert not full.held and full.left_in == "gravity +x"  # the first direction along the palm
+
+
+@pytest.mark.parametrize("tan_angle, sticks", [(0.3, True), (0.7, False)])
+def test_block_on_tilted_palm_follows_the_friction_cone(block, tan_angle, sticks):
+    """Gravity tilted from -z by atan(tan_angle): the block sticks iff tan_angle < mu = 0.5."""
+    mesh, dec = block
+    hold = build_hold_plant(mesh, dec.pieces)
+    c = 9.81 / math.hypot(1.0, tan_angle)
+    tilt = Phase("tilted", 0.5, (c * tan_angle, 0.0, -c))
+    res = run_hold(hold, RigidTransform(), FLAT, 0.5, protocol=[Phase("settle", 0.2), tilt])
+    slid = res.final_displacement
+    if sticks:
+        assert slid < 0.002
+    else:
+        assert slid > 0.05  # about (g sin - mu g cos) t^2 / 2 = 0.28 m/s^2... ~ 0.3 m or off the palm
+
+
+def test_protocol_is_the_documented_one():
+    phases = default_protocol(seed=3)
+    assert [p.name for p in phases[:7]] == ["settle", "gravity +x", "gravity -x", "gravity +y", "gravity -y",
+                                           "gravity +z", "gravity -z"]
+    assert sum(p.duration for p in phases) == pytest.approx(8.5)
+    shakes = phases[7:]
+    assert len(shakes) == 3 and all(np.linalg.norm(p.shake) == pytest.approx(1.0) for p in shakes)
+    assert shakes[0].acceleration(0.125) == pytest.approx(np.array(shakes[0].accel) + 9.81 * np.array(shakes[0].shake))
+    assert default_protocol(seed=3) == phases and default_protocol(seed=4) != phases
+
+
+# ----------------------------------------------------------------------------- settings
+def test_mass_rule():
+    cube = trimesh.creation.box([0.1, 0.1, 0.1])
+    m = object_inertia(cube)
+    assert m.watertight and m.mass == pytest.approx(1.0)
+    assert np.allclose(m.inertia, np.eye(3) * 1.0 * (0.01 + 0.01) / 12)
+    open_cube = trimesh.Trimesh(cube.vertices, cube.faces[:-2])  # two faces missing
+    m = object_inertia(open_cube, [cube.vertices])
+    assert not m.watertight and m.mass == pytest.approx(0.3)
+    assert np.allclose(m.inertia, np.eye(3) * 0.3 * 0.02 / 12)
+
+
+def test_finger_targets_add_the_squeeze_through_the_coupling():
+    hand = get_hand("barrett")
+    s = PhysicsSettings()
+    u = np.array([0.1, 1.0, 1.2, 0.8])
+    t = finger_targets(hand, u, s)
+    base = hand.coupling @ u
+    delta = t - base
+    assert delta[:2] == pytest.approx([0, 0])  # spread untouched
+    assert delta[2::2] == pytest.approx([s.squeeze] * 3)  # proximal
+    assert delta[3::2] == pytest.approx([s.squeeze / 3] * 3)  # distal, through the 1/3 gearing
+    assert finger_targets(hand, CLOSED, s)[2] == pytest.approx(math.radians(140))  # clipped at the limit
+    with pytest.raises(ParameterError):
+        PhysicsSettings(time_step=0.002)

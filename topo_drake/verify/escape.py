@@ -1,0 +1,313 @@
+"""Escape search: can the object move 0.5 m away from the fixed hand without penetrating it?
+
+Caging means the object cannot move arbitrarily far without penetrating the hand. The hand
+is frozen at the hypothesis's final configuration (palm pose and closed joints after
+auto-grasp); the object moves freely in SE(3); an OMPL planner (RRTConnect by default, BIT*
+as an option) searches object poses, each checked by Drake (``QueryObject.HasCollisions``)
+between the object's convex pieces and the hand's collision primitives. The search succeeds
+(``found``: the object escaped) when the centroid reaches 0.5 m from where it started; it
+gives up after the time budget (``no escape found``).
+
+Motion-validity resolution: OMPL's SE(3) distance here is |dx| + 2 r_obj d_SO3 (d_SO3 is the
+half rotation angle, r_obj the object's radius about its centroid), which bounds how far any
+point of the object moves along an interpolated motion. Motions are checked at poses
+``RESOLUTION`` = 1.5 mm apart in that distance, so between two checks no point of the object
+moves more than 1.5 mm: neither a 3 mm part of the hand nor one of the object can pass
+through the other unseen.
+
+Goal: poses whose centroid lies ``max(0.5 m, hand radius + object radius + 1 cm) + 1 mm`` from the
+start (seeded directions, the start orientation). Beyond the hand's bounding sphere every
+pose is free and that exterior is connected, so reaching any pose 0.5 m away is the same as
+reaching these goal states.
+
+Start: where the final grasp penetrates the pieces (the controller allows 1 mm), every piece
+is eroded by the depth plus 0.1 mm (its faces moved inwards; a piece thinner than that
+vanishes) and the result says by how much (``shrunk_by``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from topo_drake.errors import ParameterError
+
+RESOLUTION = 0.0015  # m, largest motion of any object point between two collision checks
+GOAL_DISTANCE = 0.5  # m
+DEFAULT_BUDGET = 10.0  # s
+PLANNERS = ("rrtconnect", "bitstar")
+MAX_SHRINK = 0.002  # m, deeper start penetrations are reported, not eroded away
+_SHRINK_MARGIN = 1e-4  # m
+_GOAL_STATES = 16
+
+
+@dataclass
+class EscapeResult:
+    """found: the object escaped; seconds: planning time (s); path_length: centroid path
+    length (m) of the escape path (nan if none); path: object poses [x, y, z, qw, qx, qy, qz]
+    (centroid, object frame) along it; shrunk_by: erosion of the pieces (m, 0 if none);
+    start_penetration: the deepest hand-piece penetration at the start (m); status: "escaped",
+    "no escape found" or "start in collision"; planner; checks: collision checks made;
+    cpu_seconds: the process's CPU time of the search (s), which other jobs on the machine
+    do not inflate as they do ``seconds``."""
+
+    found: bool
+    seconds: float
+    path_length: float
+    path: list = field(default_factory=list)
+    shrunk_by: float = 0.0
+    start_penetration: float = 0.0
+    status: str = ""
+    planner: str = "rrtconnect"
+    checks: int = 0
+    cpu_seconds: float = 0.0
+
+    def to_dict(self, with_path: bool = False) -> dict:
+        out = {"found": self.found, "seconds": self.seconds, "path_length": self.path_length,
+               "status": self.status, "shrunk_by": self.shrunk_by,
+               "start_penetration": self.start_penetration, "planner": self.planner, "checks": self.checks,
+               "cpu_seconds": self.cpu_seconds}
+        if with_path:
+            out["path"] = self.path
+        return out
+
+
+def erode_piece(vertices, depth: float):
+    """The convex hull of ``vertices`` (n,3) with every face moved inwards by ``depth`` (m):
+    (m,3) vertices of the eroded polytope, or None when nothing is left (the piece is thinner
+    than 2 depth). Exact erosion of a polytope by a ball of radius depth."""
+    from scipy.optimize import linprog
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    v = np.asarray(vertices, dtype=np.float64)
+    hull = ConvexHull(v)
+    eq = hull.equations.copy()  # n . x + d <= 0 inside, |n| = 1
+    eq[:, 3] += depth
+    # Chebyshev centre: max t s.t. n . x + d + t <= 0
+    res = linprog(c=[0, 0, 0, -1], A_ub=np.column_stack([eq[:, :3], np.ones(len(eq))]), b_ub=-eq[:, 3],
+                  bounds=[(None, None)] * 3 + [(0, None)], method="highs")
+    if res.status != 0 or res.x[3] < 1e-6:
+        return None
+    pts = HalfspaceIntersection(eq, res.x[:3]).intersections
+    return pts if len(pts) >= 4 else None
+
+
+class EscapeChecker:
+    """Drake collision checks of the object's pieces (moving) against the hand (frozen).
+
+    Args:
+        hand_shapes: [(shape, X_WG RigidTransform)] of the hand's collision primitives, in
+            the object's frame W.
+        pieces: convex pieces, list of (n_i,3) vertex arrays in W (m).
+        centroid: (3,) the object's centroid in W (m): the moving frame's origin.
+    """
+
+    def __init__(self, hand_shapes, pieces, centroid):
+        from pydrake.common.value import AbstractValue
+        from pydrake.geometry import (
+            Convex,
+            FramePoseVector,
+            GeometryFrame,
+            GeometryInstance,
+            ProximityProperties,
+            SceneGraph,
+        )
+        from pydrake.math import RigidTransform
+
+        # Relative motion: the pieces are anchored in the object's centroid frame L and the
+        # hand (one moving frame, few primitives) takes the pose X_LH = T^-1 for the object
+        # pose T, which keeps the broad phase of the many pieces static.
+        self.centroid = np.asarray(centroid, dtype=np.float64)
+        sg = SceneGraph()
+        src = sg.RegisterSource("escape")
+        props = ProximityProperties()
+        self.pieces = [np.asarray(p, dtype=np.float64) for p in pieces]
+        for i, p in enumerate(self.pieces):
+            local = np.ascontiguousarray((p - self.centroid).T)
+            gid = sg.RegisterAnchoredGeometry(src, GeometryInstance(RigidTransform(), Convex(local, f"piece_{i}"),
+                                                                    f"piece_{i}"))
+            sg.AssignRole(src, gid, props)
+        self.frame = sg.RegisterFrame(src, GeometryFrame("hand"))
+        for k, (shape, X) in enumerate(hand_shapes):
+            gid = sg.RegisterGeometry(src, self.frame, GeometryInstance(X, shape, f"hand_{k}"))
+            sg.AssignRole(src, gid, props)
+        self.radius = float(max(np.linalg.norm(p - self.centroid, axis=1).max() for p in self.pieces))
+        self.scene_graph = sg
+        self.context = sg.CreateDefaultContext()
+        poses = FramePoseVector()
+        poses.set_value(self.frame, RigidTransform(-self.centroid))
+        self._fixed = sg.get_source_pose_port(src).FixValue(self.context, AbstractValue.Make(poses))
+        self._query = sg.get_query_output_port()
+        self.checks = 0
+
+    def _set(self, x, quat) -> object:
+        from pydrake.common.eigen_geometry import Quaternion
+        from pydrake.math import RigidTransform
+
+        T = RigidTransform(Quaternion(np.asarray(quat, dtype=np.float64)), np.asarray(x, dtype=np.float64))
+        self._fixed.GetMutableData().get_mutable_value().set_value(self.frame, T.inverse())
+        return self._query.Eval(self.context)
+
+    def valid(self, x, quat) -> bool:
+        """No hand-piece collision with the object's centroid at x (3,), orientation quat (wxyz)."""
+        self.checks += 1
+        return not self._set(x, quat).HasCollisions()
+
+    def penetration(self, x=None, quat=(1.0, 0.0, 0.0, 0.0)) -> float:
+        """Deepest hand-piece penetration (m, >= 0) at the pose (default: the start)."""
+        qo = self._set(self.centroid if x is None else x, quat)
+        pairs = qo.ComputePointPairPenetration()
+        return float(max((p.depth for p in pairs), default=0.0))
+
+
+def hand_shapes_at(scene, pose, u) -> list:
+    """[(shape, X_WG)] of the hand's collision primitives with the palm at ``pose`` and the
+    coordinates u (nu,) (a ``topo_drake.scene.HandScene``, object frame = its world)."""
+    scene.set_configuration(pose, u)
+    qo = scene.query_object()
+    inspector = qo.inspector()
+    return [(inspector.GetShape(gid).Clone(), qo.GetPoseInWorld(gid)) for gid in scene.geometry_link]
+
+
+def _hand_radius_about(shapes, c) -> float:
+    from pydrake.geometry import Box, Capsule, Cylinder, Sphere
+
+    best = 0.0
+    for shape, X in shapes:
+        if isinstance(shape, Box):
+            r = 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
+        elif isinstance(shape, Cylinder):
+            r = math.hypot(shape.radius(), 0.5 * shape.length())
+        elif isinstance(shape, Capsule):
+            r = shape.radius() + 0.5 * shape.length()
+        elif isinstance(shape, Sphere):
+            r = shape.radius()
+        else:
+            raise ParameterError(f"hand primitive {type(shape).__name__} has no bounding radius")
+        best = max(best, float(np.linalg.norm(X.translation() - c)) + r)
+    return best
+
+
+def prepare_checker(hand_shapes, pieces, centroid) -> tuple[EscapeChecker, float, float]:
+    """(checker, start penetration (m), erosion (m)): the pieces eroded when the start
+    penetrates the hand by at most MAX_SHRINK."""
+    checker = EscapeChecker(hand_shapes, pieces, centroid)
+    depth = checker.penetration()
+    if depth <= 0.0 or depth > MAX_SHRINK:
+        return checker, depth, 0.0
+    shrink = depth + _SHRINK_MARGIN
+    eroded = [e for e in (erode_piece(p, shrink) for p in pieces) if e is not None]
+    if not eroded:
+        return checker, depth, 0.0
+    return EscapeChecker(hand_shapes, eroded, centroid), depth, shrink
+
+
+def _seed(seed: int) -> None:
+    import ompl.util as ou
+
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) % 2_147_483_646 + 1)
+    finally:
+        ou.setLogLevel(level)
+
+
+def _state(state):
+    r = state.rotation()
+    return np.array([state.getX(), state.getY(), state.getZ()]), np.array([r.w, r.x, r.y, r.z])
+
+
+def _set_state(state, x, quat) -> None:
+    state.setXYZ(float(x[0]), float(x[1]), float(x[2]))
+    r = state.rotation()
+    r.w, r.x, r.y, r.z = (float(c) for c in quat)
+
+
+def check_escape_parameters(planner: str, budget: float) -> None:
+    """ParameterError for an unknown planner or a non-positive budget."""
+    if planner not in PLANNERS:
+        raise ParameterError(f"unknown escape planner {planner!r}; choose one of: {', '.join(PLANNERS)}")
+    if not (np.isfinite(budget) and budget > 0):
+        raise ParameterError(f"escape budget must be a positive number of seconds, got {budget}")
+
+
+def search_escape(hand_shapes, pieces, centroid, budget: float = DEFAULT_BUDGET, seed: int = 0,
+                  planner: str = "rrtconnect", resolution: float = RESOLUTION) -> EscapeResult:
+    """OMPL escape search of the object from the frozen hand.
+
+    Args:
+        hand_shapes: [(shape, X_WG)] of the hand (``hand_shapes_at``), object frame W.
+        pieces: the object's convex pieces, list of (n_i,3) vertex arrays in W (m).
+        centroid: (3,) the object's centroid in W (m).
+        budget: planning time limit (s). seed: OMPL's seed. planner: "rrtconnect" or "bitstar".
+        resolution: largest motion of any object point between two checks (m).
+    """
+    import ompl.base as ob
+    import ompl.geometric as og
+
+    from topo_drake.planning import configure_ompl_output
+
+    check_escape_parameters(planner, budget)
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    c = np.asarray(centroid, dtype=np.float64)
+    checker, depth, shrink = prepare_checker(hand_shapes, pieces, c)
+    q0 = np.array([1.0, 0.0, 0.0, 0.0])
+
+    def result(found, status, path=()):
+        length = float(sum(np.linalg.norm(b[0] - a[0]) for a, b in itertools.pairwise(path))) if found else float("nan")
+        return EscapeResult(found, time.perf_counter() - t0, length,
+                            [[*map(float, x), *map(float, q)] for x, q in path], shrink, depth, status, planner,
+                            checker.checks, time.process_time() - cpu0)
+
+    if not checker.valid(c, q0):
+        return result(False, "start in collision")
+    r_goal = max(GOAL_DISTANCE, _hand_radius_about(hand_shapes, c) + checker.radius + 0.01) + 0.001
+    configure_ompl_output(False)
+    _seed(seed)
+    space = ob.SE3StateSpace()
+    bounds = ob.RealVectorBounds(3)
+    for k in range(3):
+        bounds.setLow(k, float(c[k] - r_goal - 0.05))
+        bounds.setHigh(k, float(c[k] + r_goal + 0.05))
+    space.setBounds(bounds)
+    space.setSubspaceWeight(1, 2.0 * checker.radius)  # SO(3) distance is the half angle
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: checker.valid(*_state(s)))
+    si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    si.setup()
+    pdef = ob.ProblemDefinition(si)
+    start = space.allocState()
+    _set_state(start, c, q0)
+    pdef.addStartState(start)
+    goals = ob.GoalStates(si)
+    rng = np.random.default_rng(seed)
+    dirs = rng.normal(size=(_GOAL_STATES, 3))
+    for d in dirs / np.linalg.norm(dirs, axis=1, keepdims=True):
+        g = space.allocState()
+        _set_state(g, c + r_goal * d, q0)
+        goals.addState(g)
+    pdef.setGoal(goals)
+    if planner == "bitstar":
+        objective = ob.PathLengthOptimizationObjective(si)
+        objective.setCostThreshold(ob.Cost(float("inf")))  # the first path will do
+        pdef.setOptimizationObjective(objective)
+        algo = og.BITstar(si)
+        algo.setStopOnSolnImprovement(True)
+    else:
+        algo = og.RRTConnect(si)
+    algo.setProblemDefinition(pdef)
+    algo.setup()
+    deadline = t0 + budget
+    algo.solve(ob.PlannerTerminationCondition(lambda: time.perf_counter() >= deadline))
+    if not pdef.hasExactSolution():
+        algo.clear()
+        return result(False, "no escape found")
+    path = pdef.getSolutionPath()
+    states = [_state(path.getState(k)) for k in range(path.getStateCount())]
+    algo.clear()
+    return result(True, "escaped", states)

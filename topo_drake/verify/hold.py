@@ -1,0 +1,230 @@
+"""Hold test: does the hand keep the object under gravity and shaking (Drake, SAP contact)?
+
+The hand is welded at the hypothesis pose (the plant's world frame is the hand frame P), its
+finger joints PD-held at the final auto-grasp configuration plus a closing squeeze
+(``settings.finger_targets``), the object free. The protocol (``default_protocol``):
+
+1. settle 0.5 s with no gravity (the squeeze presses the fingers on);
+2. gravity 9.81 m/s^2 along +x, -x, +y, -y, +z, -z of the hand frame, 1 s each;
+3. 2 s of shaking: the world's gravity at the grasp pose (-z of the object's frame, expressed
+   in the hand frame) plus an extra uniform acceleration 9.81 sin(2 pi 2 Hz t) along one of
+   three seeded random unit directions, 2/3 s each -- what translating the hand does in its
+   own frame.
+
+The acceleration a acts on the object as the force m a at its centre of mass (the fingers are
+PD-held, their own weight is left out), held for ``force_period`` between updates.
+
+Verdicts: ``held`` -- the object's centroid never leaves the sphere about the palm centre of
+radius (hand bounding radius + object radius) and the state stays finite; ``firm`` -- it also
+ends within 2 cm of where it started in the hand frame; ``max_displacement`` -- the largest
+centroid displacement (m) seen, sampled every ``force_period``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from topo_drake.verify.settings import GRAVITY, PhysicsSettings, finger_targets
+
+FIRM_DISTANCE = 0.02  # m
+SETTLE = 0.5  # s
+GRAVITY_PHASE = 1.0  # s
+SHAKE = 2.0  # s
+SHAKE_FREQUENCY = 2.0  # Hz
+SHAKE_DIRECTIONS = 3
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A protocol phase: duration (s), constant acceleration (3,) in the hand frame (m/s^2),
+    and an optional shaking direction (3,) (unit) with amplitude (m/s^2) and frequency (Hz)."""
+
+    name: str
+    duration: float
+    accel: tuple = (0.0, 0.0, 0.0)
+    shake: tuple | None = None
+    amplitude: float = GRAVITY
+    frequency: float = SHAKE_FREQUENCY
+
+    def acceleration(self, t: float) -> np.ndarray:
+        """(3,) acceleration (m/s^2) at time t (s) since the phase began."""
+        a = np.asarray(self.accel, dtype=np.float64)
+        if self.shake is not None:
+            a = a + self.amplitude * math.sin(2 * math.pi * self.frequency * t) * np.asarray(self.shake)
+        return a
+
+
+def gravity_phases(directions=("+x", "-x", "+y", "-y", "+z", "-z"), duration: float = GRAVITY_PHASE) -> list[Phase]:
+    """One phase of 9.81 m/s^2 along each named hand-frame axis."""
+    out = []
+    for d in directions:
+        a = np.zeros(3)
+        a["xyz".index(d[1])] = GRAVITY if d[0] == "+" else -GRAVITY
+        out.append(Phase(f"gravity {d}", duration, tuple(a)))
+    return out
+
+
+def default_protocol(R_WP=None, seed: int = 0) -> list[Phase]:
+    """The full protocol: settle, six gravity directions, shaking (see the module docstring).
+
+    R_WP: (3,3) the hand's orientation in the object's world frame at the grasp (default:
+    identity), which turns the world's gravity into the hand frame for the shaking phase.
+    """
+    R = np.eye(3) if R_WP is None else np.asarray(R_WP, dtype=np.float64)
+    g_P = R.T @ np.array([0.0, 0.0, -GRAVITY])
+    rng = np.random.default_rng(seed)
+    dirs = rng.normal(size=(SHAKE_DIRECTIONS, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    shake = [Phase(f"shake {k}", SHAKE / SHAKE_DIRECTIONS, tuple(g_P), tuple(d)) for k, d in enumerate(dirs)]
+    return [Phase("settle", SETTLE)] + gravity_phases() + shake
+
+
+@dataclass
+class HoldResult:
+    """held, firm, max_displacement (m), friction; also the phase where the object left
+    (or ""), the final displacement (m), simulated and wall seconds."""
+
+    held: bool
+    firm: bool
+    max_displacement: float
+    friction: float
+    left_in: str = ""
+    final_displacement: float = float("nan")
+    simulated: float = 0.0
+    seconds: float = 0.0
+    trace: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"held": self.held, "firm": self.firm, "max_displacement": self.max_displacement,
+                "friction": self.friction, "left_in": self.left_in,
+                "final_displacement": self.final_displacement, "simulated": self.simulated,
+                "seconds": self.seconds}
+
+
+def run_hold(hold, X_WP, u, friction: float, protocol: list[Phase] | None = None, seed: int = 0,
+             trace: bool = False, hand_bounding_radius: float | None = None) -> HoldResult:
+    """One hold test.
+
+    Args:
+        hold: a ``HoldScene`` (built once, reused).
+        X_WP: the palm pose at the grasp in the object's frame (RigidTransform or
+            [x, y, z, qw, qx, qy, qz]).
+        u: (nu,) final auto-grasp coordinates (rad).
+        friction: Coulomb coefficient of every contact.
+        protocol: list of Phase (default ``default_protocol(R_WP, seed)``).
+        seed: seed of the shaking directions.
+        trace: keep (t, centroid (3,)) samples in the result.
+        hand_bounding_radius: the hand's radius about the palm centre (m) at u; default from
+            the hand's collision geometry in the plant.
+    """
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+    from topo_drake.scene import as_pose
+
+    t_wall = time.perf_counter()
+    s: PhysicsSettings = hold.settings
+    X_WP = as_pose(X_WP)
+    if protocol is None:
+        protocol = default_protocol(X_WP.rotation().matrix(), seed)
+    plant, ctx, hand = hold.plant, hold.plant_context, hold.hand
+    hold.set_friction(friction)
+    hold.context.SetTime(0.0)
+    q_joints = np.clip(hand.coupling @ hand.check_u(u), hand.joint_lower, hand.joint_upper)
+    q = plant.GetPositions(ctx).copy()
+    q[hold.joint_q] = q_joints
+    plant.SetPositions(ctx, q)
+    plant.SetVelocities(ctx, np.zeros(plant.num_velocities()))
+    X_PB = X_WP.inverse() @ RigidTransform(hold.mass.com)
+    plant.SetFreeBodyPose(ctx, hold.object_body, X_PB)
+    target = finger_targets(hand, u, s)
+    desired = np.zeros(2 * len(target))
+    desired[:len(target)] = _actuator_order(hold, target)
+    plant.get_desired_state_input_port(hold.hand_instance).FixValue(ctx, desired)
+    port = plant.get_applied_spatial_force_input_port()
+    centre = np.asarray(hand.palm_centre_P, dtype=np.float64)
+    R_hand = hand_bounding_radius if hand_bounding_radius is not None else bounding_radius(hold, centre)
+    limit = R_hand + hold.object_radius
+    p0 = X_PB.translation().copy()
+    force = ExternallyAppliedSpatialForce()
+    force.body_index = hold.object_body.index()
+    force.p_BoBq_B = np.zeros(3)
+    sim = hold.simulator
+    sim.Initialize()
+    if hold.visualizer is not None:
+        hold.visualizer.StartRecording()
+    t, max_disp, left, samples = 0.0, 0.0, "", []
+    ok = True
+    for ph in protocol:
+        n = max(1, round(ph.duration / s.force_period))
+        dt = ph.duration / n
+        for k in range(n):
+            force.F_Bq_W = SpatialForce(np.zeros(3), hold.mass.mass * ph.acceleration((k + 0.5) * dt))
+            port.FixValue(ctx, [force])
+            t += dt
+            sim.AdvanceTo(t)
+            p = plant.EvalBodyPoseInWorld(ctx, hold.object_body).translation()
+            if not np.all(np.isfinite(p)):
+                ok, left = False, ph.name
+                break
+            disp = float(np.linalg.norm(p - p0))
+            max_disp = max(max_disp, disp)
+            if trace:
+                samples.append((t, p.tolist()))
+            if np.linalg.norm(p - centre) > limit:
+                ok, left = False, ph.name
+                break
+        if not ok:
+            break
+    if hold.visualizer is not None:
+        hold.visualizer.StopRecording()
+        hold.visualizer.PublishRecording()
+    p = plant.EvalBodyPoseInWorld(ctx, hold.object_body).translation()
+    final = float(np.linalg.norm(p - p0)) if np.all(np.isfinite(p)) else float("inf")
+    return HoldResult(held=ok, firm=bool(ok and final <= FIRM_DISTANCE), max_displacement=max_disp,
+                      friction=float(friction), left_in=left, final_displacement=final, simulated=t,
+                      seconds=time.perf_counter() - t_wall, trace=samples)
+
+
+def _actuator_order(hold, target_joints: np.ndarray) -> np.ndarray:
+    """Joint set-points (hand.joint_names order) -> the desired-state order (actuator order)."""
+    plant, hand = hold.plant, hold.hand
+    from pydrake.multibody.tree import JointActuatorIndex
+
+    by_joint = {hand.joint_names[i]: target_joints[i] for i in range(len(target_joints))}
+    out = []
+    for i in range(plant.num_actuators()):
+        a = plant.get_joint_actuator(JointActuatorIndex(i))
+        if a.model_instance() == hold.hand_instance:
+            out.append(by_joint[a.joint().name()])
+    return np.array(out)
+
+
+def bounding_radius(hold, centre) -> float:
+    """Largest distance (m) of the hand's collision geometry from ``centre`` (3,) in the hand
+    frame at the plant context's configuration (each primitive bounded by its circumsphere)."""
+    from pydrake.geometry import Box, Capsule, Cylinder, Sphere
+
+    plant, ctx = hold.plant, hold.plant_context
+    qo = plant.get_geometry_query_input_port().Eval(ctx)
+    inspector = qo.inspector()
+    best = 0.0
+    for gid in hold.hand_geometry:
+        shape = inspector.GetShape(gid)
+        if isinstance(shape, Box):
+            r = 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
+        elif isinstance(shape, Cylinder):
+            r = math.hypot(shape.radius(), 0.5 * shape.length())
+        elif isinstance(shape, Capsule):
+            r = shape.radius() + 0.5 * shape.length()
+        elif isinstance(shape, Sphere):
+            r = shape.radius()
+        else:
+            r = 0.0
+        best = max(best, float(np.linalg.norm(qo.GetPoseInWorld(gid).translation() - centre)) + r)
+    return best

@@ -1,0 +1,201 @@
+"""The hand welded in place and the object as a free body on a discrete (SAP) MultibodyPlant.
+
+`build_hold_plant` parses the scenario's hand, welds its palm to the world at the identity
+(so the world frame IS the hand frame P), PD-controls every finger joint with Drake's
+implicit PD actuators, and adds the object as a free body whose collision geometry is its
+convex pieces (centre of mass at the body origin). Gravity is switched off in the plant:
+the hold test applies gravity and shaking as a force m a on the object (see ``hold``).
+The scene is built once and reused: friction is changed in the context, not the model.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from topo_drake.verify.settings import MassProperties, PhysicsSettings, object_inertia
+
+log = logging.getLogger(__name__)
+
+
+def _proximity(friction: float, settings: PhysicsSettings):
+    from pydrake.geometry import AddContactMaterial, ProximityProperties
+    from pydrake.multibody.plant import CoulombFriction
+
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=None, point_stiffness=settings.point_stiffness,
+                       friction=CoulombFriction(friction, friction), properties=props)
+    props.AddProperty("material", "relaxation_time", settings.dissipation)
+    return props
+
+
+@dataclass
+class HoldScene:
+    """The built diagram and the handles the hold test needs.
+
+    diagram, context, plant, plant_context, scene_graph, simulator; object_body; hand_instance;
+    joint_q (nj,) plant position indices of the hand's joints (hand.joint_names order);
+    hand_geometry, object_geometry: proximity geometry ids; mass: MassProperties;
+    object_radius (m): largest distance of a mesh vertex from the centre of mass;
+    settings: PhysicsSettings.
+    """
+
+    diagram: object
+    context: object
+    plant: object
+    plant_context: object
+    scene_graph: object
+    simulator: object
+    object_body: object
+    hand: object
+    hand_instance: object
+    joint_q: np.ndarray
+    hand_geometry: list
+    object_geometry: list
+    mass: MassProperties
+    object_radius: float
+    settings: PhysicsSettings
+    meshcat: object = None
+    visualizer: object = None
+
+    def set_friction(self, friction: float) -> None:
+        """Coulomb friction (static = dynamic) of every hand and object geometry, in the context."""
+        from pydrake.geometry import RoleAssign
+
+        sg_ctx = self.scene_graph.GetMyMutableContextFromRoot(self.context)
+        props = _proximity(friction, self.settings)
+        src = self.plant.get_source_id()
+        for gid in self.hand_geometry + self.object_geometry:
+            self.scene_graph.AssignRole(sg_ctx, src, gid, props, RoleAssign.kReplace)
+
+
+def build_hold_plant(object_mesh, pieces, scenario="barrett", settings: PhysicsSettings | None = None,
+                     meshcat=None) -> HoldScene:
+    """The hold-test diagram, built once.
+
+    Args:
+        object_mesh: trimesh.Trimesh or (vertices (N,3), faces (F,3)) in the object frame (m).
+        pieces: convex pieces, list of (n_i,3) vertex arrays in the object frame (m).
+        scenario: scenario name or path (the hand's model directives).
+        settings: PhysicsSettings (default: the documented defaults).
+        meshcat: a pydrake Meshcat to record into (for an HTML replay), or None.
+    """
+    from pydrake.geometry import (
+        CollisionFilterDeclaration,
+        Convex,
+        GeometrySet,
+        MeshcatVisualizer,
+        MeshcatVisualizerParams,
+        Role,
+    )
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import (
+        LoadModelDirectivesFromString,
+        Parser,
+        ProcessModelDirectives,
+    )
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.tree import (
+        PdControllerGains,
+        RotationalInertia,
+        SpatialInertia,
+    )
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from topo_drake.hands import get_hand
+    from topo_drake.packages import configure_package_map
+    from topo_drake.scene import load_scenario
+
+    s = settings or PhysicsSettings()
+    sc = load_scenario(scenario)
+    hand = get_hand(sc.hand)
+    builder = DiagramBuilder()
+    config = MultibodyPlantConfig(time_step=s.time_step, discrete_contact_approximation=s.approximation,
+                                  contact_model="point")
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    parser = Parser(plant, scene_graph)
+    configure_package_map(parser.package_map())
+    ProcessModelDirectives(LoadModelDirectivesFromString(sc.directives_yaml), plant, parser)
+    hand_instance = plant.GetModelInstanceByName(sc.hand_model_instance)
+    palm = plant.GetBodyByName(hand.palm_body, hand_instance)
+    plant.WeldFrames(plant.world_frame(), palm.body_frame(), RigidTransform())
+
+    mass = object_inertia(object_mesh, pieces, s)
+    obj_instance = plant.AddModelInstance("object")
+    M = SpatialInertia.MakeFromCentralInertia(mass.mass, np.zeros(3), RotationalInertia(*_inertia_args(mass)))
+    body = plant.AddRigidBody("object", obj_instance, M)
+    props = _proximity(s.friction, s)
+    object_geometry = []
+    for i, piece in enumerate(pieces):
+        local = np.ascontiguousarray((np.asarray(piece, float) - mass.com).T)
+        object_geometry.append(plant.RegisterCollisionGeometry(
+            body, RigidTransform(), Convex(local, f"object_piece_{i}"), f"object_piece_{i}", props))
+    if meshcat is not None:
+        from pydrake.common import MemoryFile
+        from pydrake.geometry import InMemoryMesh, Mesh
+
+        from topo_drake.scene import _as_mesh, _obj_text
+
+        v, f = _as_mesh(object_mesh)
+        mem = InMemoryMesh()
+        mem.mesh_file = MemoryFile(_obj_text(v - mass.com, f), ".obj", "object.obj")
+        plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(mem), "object_visual",
+                                     np.array([0.8, 0.6, 0.3, 1.0]))
+    plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    # every hand joint PD-held (the joint's actuator, effort-limited by the model)
+    for name in hand.joint_names:
+        joint = plant.GetJointByName(name, hand_instance)
+        actuator = _actuator_of(plant, joint)
+        actuator.set_controller_gains(PdControllerGains(p=s.kp, d=s.kd))
+    plant.Finalize()
+
+    hand_geometry = []
+    for name in hand.links:
+        hand_geometry += list(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, hand_instance)))
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_geometry)))
+    src = plant.get_source_id()
+    from pydrake.geometry import RoleAssign
+
+    for gid in hand_geometry:
+        scene_graph.AssignRole(src, gid, props, RoleAssign.kReplace)
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.get_actuation_input_port(hand_instance).FixValue(plant_context, np.zeros(plant.num_actuated_dofs(hand_instance)))
+    simulator = Simulator(diagram, context)
+    joint_q = np.array([plant.GetJointByName(n, hand_instance).position_start() for n in hand.joint_names])
+    v, _ = _mesh_vertices(object_mesh)
+    radius = float(np.linalg.norm(v - mass.com, axis=1).max())
+    return HoldScene(diagram, context, plant, plant_context, scene_graph, simulator, body, hand, hand_instance,
+                     joint_q, hand_geometry, object_geometry, mass, radius, s, meshcat, visualizer)
+
+
+def _inertia_args(mass: MassProperties):
+    I = mass.inertia
+    return I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]
+
+
+def _actuator_of(plant, joint):
+    from pydrake.multibody.tree import JointActuatorIndex
+
+    for i in range(plant.num_actuators()):
+        a = plant.get_joint_actuator(JointActuatorIndex(i))
+        if a.joint().index() == joint.index():
+            return a
+    from topo_drake.errors import InputError
+
+    raise InputError(f"hand joint {joint.name()!r} has no actuator in the model (the hold test PD-controls it)")
+
+
+def _mesh_vertices(mesh):
+    from topo_drake.scene import _as_mesh
+
+    return _as_mesh(mesh)

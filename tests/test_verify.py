@@ -205,7 +205,9 @@ def test_ball_beside_open_hand_falls(ball):
 def test_block_on_flat_palm_held_under_minus_z_only(block):
     mesh, dec = block
     hold = build_hold_plant(mesh, dec.pieces)
-    down = run_hold(hold, RigidTransform(), FLAT, 0.5, protocol=[Phase("settle", 0.5)] + gravity_phases(["-z"]))
+    down = run_hold(
+        hold, RigidTransform(), FLAT, 0.5, protocol=[Phase("settle", 0.5)] + gravity_phases(["-z"])
+    )
     assert down.held and down.firm and down.max_displacement < 0.002
     full = run_hold(hold, RigidTransform(), FLAT, 0.5)
     assert not full.held and full.left_in == "gravity +x"  # the first direction along the palm
@@ -228,12 +230,21 @@ def test_block_on_tilted_palm_follows_the_friction_cone(block, tan_angle, sticks
 
 def test_protocol_is_the_documented_one():
     phases = default_protocol(seed=3)
-    assert [p.name for p in phases[:7]] == ["settle", "gravity +x", "gravity -x", "gravity +y", "gravity -y",
-                                           "gravity +z", "gravity -z"]
+    assert [p.name for p in phases[:7]] == [
+        "settle",
+        "gravity +x",
+        "gravity -x",
+        "gravity +y",
+        "gravity -y",
+        "gravity +z",
+        "gravity -z",
+    ]
     assert sum(p.duration for p in phases) == pytest.approx(8.5)
     shakes = phases[7:]
     assert len(shakes) == 3 and all(np.linalg.norm(p.shake) == pytest.approx(1.0) for p in shakes)
-    assert shakes[0].acceleration(0.125) == pytest.approx(np.array(shakes[0].accel) + 9.81 * np.array(shakes[0].shake))
+    assert shakes[0].acceleration(0.125) == pytest.approx(
+        np.array(shakes[0].accel) + 9.81 * np.array(shakes[0].shake)
+    )
     assert default_protocol(seed=3) == phases and default_protocol(seed=4) != phases
 
 

@@ -67,10 +67,17 @@ class EscapeResult:
     cpu_seconds: float = 0.0
 
     def to_dict(self, with_path: bool = False) -> dict:
-        out = {"found": self.found, "seconds": self.seconds, "path_length": self.path_length,
-               "status": self.status, "shrunk_by": self.shrunk_by,
-               "start_penetration": self.start_penetration, "planner": self.planner, "checks": self.checks,
-               "cpu_seconds": self.cpu_seconds}
+        out = {
+            "found": self.found,
+            "seconds": self.seconds,
+            "path_length": self.path_length,
+            "status": self.status,
+            "shrunk_by": self.shrunk_by,
+            "start_penetration": self.start_penetration,
+            "planner": self.planner,
+            "checks": self.checks,
+            "cpu_seconds": self.cpu_seconds,
+        }
         if with_path:
             out["path"] = self.path
         return out
@@ -88,8 +95,13 @@ def erode_piece(vertices, depth: float):
     eq = hull.equations.copy()  # n . x + d <= 0 inside, |n| = 1
     eq[:, 3] += depth
     # Chebyshev centre: max t s.t. n . x + d + t <= 0
-    res = linprog(c=[0, 0, 0, -1], A_ub=np.column_stack([eq[:, :3], np.ones(len(eq))]), b_ub=-eq[:, 3],
-                  bounds=[(None, None)] * 3 + [(0, None)], method="highs")
+    res = linprog(
+        c=[0, 0, 0, -1],
+        A_ub=np.column_stack([eq[:, :3], np.ones(len(eq))]),
+        b_ub=-eq[:, 3],
+        bounds=[(None, None)] * 3 + [(0, None)],
+        method="highs",
+    )
     if res.status != 0 or res.x[3] < 1e-6:
         return None
     pts = HalfspaceIntersection(eq, res.x[:3]).intersections
@@ -128,8 +140,9 @@ class EscapeChecker:
         self.pieces = [np.asarray(p, dtype=np.float64) for p in pieces]
         for i, p in enumerate(self.pieces):
             local = np.ascontiguousarray((p - self.centroid).T)
-            gid = sg.RegisterAnchoredGeometry(src, GeometryInstance(RigidTransform(), Convex(local, f"piece_{i}"),
-                                                                    f"piece_{i}"))
+            gid = sg.RegisterAnchoredGeometry(
+                src, GeometryInstance(RigidTransform(), Convex(local, f"piece_{i}"), f"piece_{i}")
+            )
             sg.AssignRole(src, gid, props)
         self.frame = sg.RegisterFrame(src, GeometryFrame("hand"))
         for k, (shape, X) in enumerate(hand_shapes):
@@ -236,8 +249,15 @@ def check_escape_parameters(planner: str, budget: float) -> None:
         raise ParameterError(f"escape budget must be a positive number of seconds, got {budget}")
 
 
-def search_escape(hand_shapes, pieces, centroid, budget: float = DEFAULT_BUDGET, seed: int = 0,
-                  planner: str = "rrtconnect", resolution: float = RESOLUTION) -> EscapeResult:
+def search_escape(
+    hand_shapes,
+    pieces,
+    centroid,
+    budget: float = DEFAULT_BUDGET,
+    seed: int = 0,
+    planner: str = "rrtconnect",
+    resolution: float = RESOLUTION,
+) -> EscapeResult:
     """OMPL escape search of the object from the frozen hand.
 
     Args:
@@ -259,10 +279,23 @@ def search_escape(hand_shapes, pieces, centroid, budget: float = DEFAULT_BUDGET,
     q0 = np.array([1.0, 0.0, 0.0, 0.0])
 
     def result(found, status, path=()):
-        length = float(sum(np.linalg.norm(b[0] - a[0]) for a, b in itertools.pairwise(path))) if found else float("nan")
-        return EscapeResult(found, time.perf_counter() - t0, length,
-                            [[*map(float, x), *map(float, q)] for x, q in path], shrink, depth, status, planner,
-                            checker.checks, time.process_time() - cpu0)
+        length = (
+            float(sum(np.linalg.norm(b[0] - a[0]) for a, b in itertools.pairwise(path)))
+            if found
+            else float("nan")
+        )
+        return EscapeResult(
+            found,
+            time.perf_counter() - t0,
+            length,
+            [[*map(float, x), *map(float, q)] for x, q in path],
+            shrink,
+            depth,
+            status,
+            planner,
+            checker.checks,
+            time.process_time() - cpu0,
+        )
 
     if not checker.valid(c, q0):
         return result(False, "start in collision")

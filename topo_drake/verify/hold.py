@@ -58,7 +58,9 @@ class Phase:
         return a
 
 
-def gravity_phases(directions=("+x", "-x", "+y", "-y", "+z", "-z"), duration: float = GRAVITY_PHASE) -> list[Phase]:
+def gravity_phases(
+    directions=("+x", "-x", "+y", "-y", "+z", "-z"), duration: float = GRAVITY_PHASE
+) -> list[Phase]:
     """One phase of 9.81 m/s^2 along each named hand-frame axis."""
     out = []
     for d in directions:
@@ -99,14 +101,28 @@ class HoldResult:
     trace: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"held": self.held, "firm": self.firm, "max_displacement": self.max_displacement,
-                "friction": self.friction, "left_in": self.left_in,
-                "final_displacement": self.final_displacement, "simulated": self.simulated,
-                "seconds": self.seconds}
+        return {
+            "held": self.held,
+            "firm": self.firm,
+            "max_displacement": self.max_displacement,
+            "friction": self.friction,
+            "left_in": self.left_in,
+            "final_displacement": self.final_displacement,
+            "simulated": self.simulated,
+            "seconds": self.seconds,
+        }
 
 
-def run_hold(hold, X_WP, u, friction: float, protocol: list[Phase] | None = None, seed: int = 0,
-             trace: bool = False, hand_bounding_radius: float | None = None) -> HoldResult:
+def run_hold(
+    hold,
+    X_WP,
+    u,
+    friction: float,
+    protocol: list[Phase] | None = None,
+    seed: int = 0,
+    trace: bool = False,
+    hand_bounding_radius: float | None = None,
+) -> HoldResult:
     """One hold test.
 
     Args:
@@ -125,7 +141,7 @@ def run_hold(hold, X_WP, u, friction: float, protocol: list[Phase] | None = None
     from pydrake.multibody.math import SpatialForce
     from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
-    from topo_drake.scene import as_pose
+    from topo_drake.poses import as_pose
 
     t_wall = time.perf_counter()
     s: PhysicsSettings = hold.settings
@@ -144,7 +160,7 @@ def run_hold(hold, X_WP, u, friction: float, protocol: list[Phase] | None = None
     plant.SetFreeBodyPose(ctx, hold.object_body, X_PB)
     target = finger_targets(hand, u, s)
     desired = np.zeros(2 * len(target))
-    desired[:len(target)] = _actuator_order(hold, target)
+    desired[: len(target)] = _actuator_order(hold, target)
     plant.get_desired_state_input_port(hold.hand_instance).FixValue(ctx, desired)
     port = plant.get_applied_spatial_force_input_port()
     centre = np.asarray(hand.palm_centre_P, dtype=np.float64)
@@ -186,9 +202,17 @@ def run_hold(hold, X_WP, u, friction: float, protocol: list[Phase] | None = None
         hold.visualizer.PublishRecording()
     p = plant.EvalBodyPoseInWorld(ctx, hold.object_body).translation()
     final = float(np.linalg.norm(p - p0)) if np.all(np.isfinite(p)) else float("inf")
-    return HoldResult(held=ok, firm=bool(ok and final <= FIRM_DISTANCE), max_displacement=max_disp,
-                      friction=float(friction), left_in=left, final_displacement=final, simulated=t,
-                      seconds=time.perf_counter() - t_wall, trace=samples)
+    return HoldResult(
+        held=ok,
+        firm=bool(ok and final <= FIRM_DISTANCE),
+        max_displacement=max_disp,
+        friction=float(friction),
+        left_in=left,
+        final_displacement=final,
+        simulated=t,
+        seconds=time.perf_counter() - t_wall,
+        trace=samples,
+    )
 
 
 def _actuator_order(hold, target_joints: np.ndarray) -> np.ndarray:

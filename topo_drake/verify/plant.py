@@ -25,8 +25,12 @@ def _proximity(friction: float, settings: PhysicsSettings):
     from pydrake.multibody.plant import CoulombFriction
 
     props = ProximityProperties()
-    AddContactMaterial(dissipation=None, point_stiffness=settings.point_stiffness,
-                       friction=CoulombFriction(friction, friction), properties=props)
+    AddContactMaterial(
+        dissipation=None,
+        point_stiffness=settings.point_stiffness,
+        friction=CoulombFriction(friction, friction),
+        properties=props,
+    )
     props.AddProperty("material", "relaxation_time", settings.dissipation)
     return props
 
@@ -71,8 +75,9 @@ class HoldScene:
             self.scene_graph.AssignRole(sg_ctx, src, gid, props, RoleAssign.kReplace)
 
 
-def build_hold_plant(object_mesh, pieces, scenario="barrett", settings: PhysicsSettings | None = None,
-                     meshcat=None) -> HoldScene:
+def build_hold_plant(
+    object_mesh, pieces, scenario="barrett", settings: PhysicsSettings | None = None, meshcat=None
+) -> HoldScene:
     """The hold-test diagram, built once.
 
     Args:
@@ -113,8 +118,9 @@ def build_hold_plant(object_mesh, pieces, scenario="barrett", settings: PhysicsS
     sc = load_scenario(scenario)
     hand = get_hand(sc.hand)
     builder = DiagramBuilder()
-    config = MultibodyPlantConfig(time_step=s.time_step, discrete_contact_approximation=s.approximation,
-                                  contact_model="point")
+    config = MultibodyPlantConfig(
+        time_step=s.time_step, discrete_contact_approximation=s.approximation, contact_model="point"
+    )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = Parser(plant, scene_graph)
     configure_package_map(parser.package_map())
@@ -131,19 +137,23 @@ def build_hold_plant(object_mesh, pieces, scenario="barrett", settings: PhysicsS
     object_geometry = []
     for i, piece in enumerate(pieces):
         local = np.ascontiguousarray((np.asarray(piece, float) - mass.com).T)
-        object_geometry.append(plant.RegisterCollisionGeometry(
-            body, RigidTransform(), Convex(local, f"object_piece_{i}"), f"object_piece_{i}", props))
+        object_geometry.append(
+            plant.RegisterCollisionGeometry(
+                body, RigidTransform(), Convex(local, f"object_piece_{i}"), f"object_piece_{i}", props
+            )
+        )
     if meshcat is not None:
         from pydrake.common import MemoryFile
         from pydrake.geometry import InMemoryMesh, Mesh
 
-        from topo_drake.scene import _as_mesh, _obj_text
-
-        v, f = _as_mesh(object_mesh)
+        v, f = mesh_arrays(object_mesh)
+        text = "".join("v {:.9g} {:.9g} {:.9g}\n".format(*p) for p in v - mass.com)
+        text += "".join("f {} {} {}\n".format(*(t + 1)) for t in f)
         mem = InMemoryMesh()
-        mem.mesh_file = MemoryFile(_obj_text(v - mass.com, f), ".obj", "object.obj")
-        plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(mem), "object_visual",
-                                     np.array([0.8, 0.6, 0.3, 1.0]))
+        mem.mesh_file = MemoryFile(text, ".obj", "object.obj")
+        plant.RegisterVisualGeometry(
+            body, RigidTransform(), Mesh(mem), "object_visual", np.array([0.8, 0.6, 0.3, 1.0])
+        )
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     # every hand joint PD-held (the joint's actuator, effort-limited by the model)
     for name in hand.joint_names:
@@ -156,7 +166,8 @@ def build_hold_plant(object_mesh, pieces, scenario="barrett", settings: PhysicsS
     for name in hand.links:
         hand_geometry += list(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, hand_instance)))
     scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_geometry)))
+        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_geometry))
+    )
     src = plant.get_source_id()
     from pydrake.geometry import RoleAssign
 
@@ -165,17 +176,40 @@ def build_hold_plant(object_mesh, pieces, scenario="barrett", settings: PhysicsS
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32))
+            builder,
+            scene_graph,
+            meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32),
+        )
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant.get_actuation_input_port(hand_instance).FixValue(plant_context, np.zeros(plant.num_actuated_dofs(hand_instance)))
+    plant.get_actuation_input_port(hand_instance).FixValue(
+        plant_context, np.zeros(plant.num_actuated_dofs(hand_instance))
+    )
     simulator = Simulator(diagram, context)
     joint_q = np.array([plant.GetJointByName(n, hand_instance).position_start() for n in hand.joint_names])
-    v, _ = _mesh_vertices(object_mesh)
+    v, _ = mesh_arrays(object_mesh)
     radius = float(np.linalg.norm(v - mass.com, axis=1).max())
-    return HoldScene(diagram, context, plant, plant_context, scene_graph, simulator, body, hand, hand_instance,
-                     joint_q, hand_geometry, object_geometry, mass, radius, s, meshcat, visualizer)
+    return HoldScene(
+        diagram,
+        context,
+        plant,
+        plant_context,
+        scene_graph,
+        simulator,
+        body,
+        hand,
+        hand_instance,
+        joint_q,
+        hand_geometry,
+        object_geometry,
+        mass,
+        radius,
+        s,
+        meshcat,
+        visualizer,
+    )
 
 
 def _inertia_args(mass: MassProperties):
@@ -192,10 +226,14 @@ def _actuator_of(plant, joint):
             return a
     from topo_drake.errors import InputError
 
-    raise InputError(f"hand joint {joint.name()!r} has no actuator in the model (the hold test PD-controls it)")
+    raise InputError(
+        f"hand joint {joint.name()!r} has no actuator in the model (the hold test PD-controls it)"
+    )
 
 
-def _mesh_vertices(mesh):
-    from topo_drake.scene import _as_mesh
-
-    return _as_mesh(mesh)
+def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (N,3) float, faces (F,3) int) of a trimesh or a (vertices, faces) pair."""
+    if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
+        return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+    v, f = mesh
+    return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)

@@ -86,8 +86,12 @@ class MassProperties:
     watertight: bool
 
     def to_dict(self) -> dict:
-        return {"mass": float(self.mass), "com": self.com.tolist(), "inertia": self.inertia.tolist(),
-                "watertight": self.watertight}
+        return {
+            "mass": float(self.mass),
+            "com": self.com.tolist(),
+            "inertia": self.inertia.tolist(),
+            "watertight": self.watertight,
+        }
 
 
 def _pieces_solid(pieces):
@@ -133,8 +137,11 @@ def object_inertia(mesh, pieces=None, settings: PhysicsSettings | None = None) -
 
 def finger_targets(hand, u, settings: PhysicsSettings | None = None) -> np.ndarray:
     """PD set-points (nj,) of the hand's joints: coupling @ (u + squeeze on the closing
-    coordinates), clipped to the joint limits. u: (nu,) final auto-grasp coordinates (rad)."""
+    coordinates, towards closing: ``hand.closing_signs`` where the hand has them), clipped to
+    the joint limits. u: (nu,) final auto-grasp coordinates (the hand's units)."""
     s = settings or PhysicsSettings()
     uu = hand.check_u(u).copy()
-    uu[list(hand.closing_u)] += s.squeeze
+    signs = getattr(hand, "closing_signs", None) or (1.0,) * len(hand.closing_u)
+    for k, sign in zip(hand.closing_u, signs):
+        uu[k] += sign * s.squeeze
     return np.clip(hand.coupling @ uu, hand.joint_lower, hand.joint_upper)

@@ -19,9 +19,11 @@ def verdicts(verification: dict) -> dict:
     esc = verification.get("escape")
     hold = verification.get("hold")
     cage = verification.get("cage_hold")
-    return {"caged": None if not esc else esc.get("status") == "no escape found",
-            "held": None if not hold else bool(hold["held"]),
-            "cage_held": None if not cage else bool(cage["held"])}
+    return {
+        "caged": None if not esc else esc.get("status") == "no escape found",
+        "held": None if not hold else bool(hold["held"]),
+        "cage_held": None if not cage else bool(cage["held"]),
+    }
 
 
 def roc_auc(scores, labels) -> float:
@@ -45,7 +47,7 @@ def roc_auc(scores, labels) -> float:
         j = i
         while j + 1 < len(s) and sorted_s[j + 1] == sorted_s[i]:
             j += 1
-        ranks[order[i:j + 1]] = 0.5 * (i + j) + 1.0
+        ranks[order[i : j + 1]] = 0.5 * (i + j) + 1.0
         i = j + 1
     u = ranks[y].sum() - n_pos * (n_pos + 1) / 2.0
     return float(u / (n_pos * n_neg))
@@ -89,13 +91,19 @@ def verification_summary(hypotheses) -> dict:
 
 def summary_row(summary: dict) -> dict:
     """The printed columns: shares in per cent and the AUCs (3 digits, '-' when undefined)."""
+
     def pct(x):
         return "-" if x is None else f"{100 * x:.0f} %"
 
     def auc(x):
         return "-" if x is None else f"{x:.2f}"
 
-    return {"verified": summary.get("verified", 0), "caged": pct(summary.get("caged")),
-            "held": pct(summary.get("held")), "cage-held": pct(summary.get("cage_held")),
-            "AUC caged": auc(summary.get("auc_caged")), "AUC held": auc(summary.get("auc_held")),
-            "AUC cage-held": auc(summary.get("auc_cage_held"))}
+    return {
+        "verified": summary.get("verified", 0),
+        "caged": pct(summary.get("caged")),
+        "held": pct(summary.get("held")),
+        "cage-held": pct(summary.get("cage_held")),
+        "AUC caged": auc(summary.get("auc_caged")),
+        "AUC held": auc(summary.get("auc_held")),
+        "AUC cage-held": auc(summary.get("auc_cage_held")),
+    }

@@ -68,16 +68,26 @@ class Verifier:
         meshcat: record the hold test into this Meshcat (HTML replay).
     """
 
-    def __init__(self, object_mesh, decomposition, scenario="barrett", options: VerifyOptions | None = None,
-                 scene=None, meshcat=None):
+    def __init__(
+        self,
+        object_mesh,
+        decomposition,
+        scenario="barrett",
+        options: VerifyOptions | None = None,
+        scene=None,
+        meshcat=None,
+    ):
         from topo_drake.scene import HandScene
         from topo_drake.verify.plant import build_hold_plant
 
         self.options = options or VerifyOptions()
         self.pieces = decomposition.pieces
         self.scene = scene if scene is not None else HandScene(None, scenario)
-        self.hold = build_hold_plant(object_mesh, self.pieces, scenario, self.options.settings, meshcat=meshcat) \
-            if self.options.hold else None
+        self.hold = (
+            build_hold_plant(object_mesh, self.pieces, scenario, self.options.settings, meshcat=meshcat)
+            if self.options.hold
+            else None
+        )
         if self.hold is not None:
             self.centroid = self.hold.mass.com
         else:
@@ -95,8 +105,9 @@ class Verifier:
         out = {}
         if o.escape:
             shapes = hand_shapes_at(self.scene, pose, u)
-            out["escape"] = search_escape(shapes, self.pieces, self.centroid, o.escape_budget, seed,
-                                          o.planner).to_dict()
+            out["escape"] = search_escape(
+                shapes, self.pieces, self.centroid, o.escape_budget, seed, o.planner
+            ).to_dict()
         if o.hold:
             for key, mu in (("hold", o.settings.friction), ("cage_hold", o.settings.cage_friction)):
                 out[key] = run_hold(self.hold, pose, u, mu, seed=seed).to_dict()
@@ -123,8 +134,15 @@ def _run(item):
     return i, worker_verify(hyp)
 
 
-def verify_hypotheses(hypotheses, object_mesh, decomposition, scenario="barrett",
-                      options: VerifyOptions | None = None, workers: int = 1, progress: bool = False) -> list[dict]:
+def verify_hypotheses(
+    hypotheses,
+    object_mesh,
+    decomposition,
+    scenario="barrett",
+    options: VerifyOptions | None = None,
+    workers: int = 1,
+    progress: bool = False,
+) -> list[dict]:
     """The ``verification`` dict of every hypothesis, in order, over ``workers`` processes
     (each builds its plant once)."""
     options = options or VerifyOptions()

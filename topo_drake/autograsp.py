@@ -3,7 +3,8 @@
 1. Move the hand forward along its approach axis until contact (signed distance to the object
    within ``contact`` metres), at most ``max_travel``; no contact within reach: no move.
 2. Close the fingers one by one, each until one of its links touches the object or another
-   (non-adjacent) hand link, or its joint limit.
+   (non-adjacent) hand link, or its joint limit (closing moves u[k] towards u_upper, or
+   towards u_lower for a coordinate whose ``closing_sign`` is -1, a gripper's opening).
 
 Contact comes from Drake signed distances through ``GraspDiagram.signed_distance``. Each
 motion is a coarse march followed by bisection, so the final configurations keep
@@ -19,7 +20,8 @@ from pydrake.math import RigidTransform
 
 CONTACT = 0.001  # m: a signed distance below this is contact
 APPROACH_STEP = 0.004  # m
-FINGER_STEP = 0.05  # rad
+FINGER_STEP = 0.05  # rad, for revolute u
+FINGER_STEP_LENGTH = 0.002  # m, for prismatic u (hand.u_units "m")
 BISECTIONS = 7
 
 
@@ -39,8 +41,9 @@ def _march(touches, lo: float, hi: float, step: float):
     """Largest free value in [lo, hi] before ``touches`` first holds (coarse steps + bisection).
 
     Returns (value, touched) where touched says whether contact was found before hi.
+    ``hi`` may lie below ``lo`` (the march then runs downwards).
     """
-    n = max(1, int(np.ceil((hi - lo) / step)))
+    n = max(1, int(np.ceil(abs(hi - lo) / step)))
     free = lo
     for x in np.linspace(lo, hi, n + 1)[1:]:
         if touches(x):
@@ -104,7 +107,9 @@ def auto_grasp(system, q, max_travel: float = 0.1, contact: float = CONTACT) -> 
         if touches(u[k]):
             fingers[name] = "contact at start"
             continue
-        x, touched = _march(touches, u[k], hand.u_upper[k], FINGER_STEP)
+        limit = hand.u_upper[k] if hand.closing_sign[k] > 0 else hand.u_lower[k]
+        step = FINGER_STEP_LENGTH if hand.u_units[k] == "m" else FINGER_STEP
+        x, touched = _march(touches, u[k], limit, step)
         u[k] = x
         fingers[name] = "contact" if touched else "joint limit"
     return AutoGraspResult(q=scene.q_from(pose, u), travel=travel, fingers=fingers)

@@ -150,7 +150,8 @@ def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"how the hand reaches the loop (default {APPROACHES[0]})")
     g.add_argument("--controller", choices=CONTROLLER_NAMES, default="diffik",
                    help="differential IK (default) or the paper's Jacobian transpose")
-    g.add_argument("--hand", default="barrett", help="hand model (default barrett)")
+    g.add_argument("--hand", default="barrett",
+                   help="hand model: barrett (BarrettHand BH8, default) or wsg (Schunk WSG 50 gripper)")
     g.add_argument("--segment-length", type=_float, default=None, metavar="M",
                    help="split loop edges longer than M metres into grasp targets (default 0.015)")
     g.add_argument("--workers", type=_positive_int, default=None,
@@ -281,11 +282,11 @@ def cmd_grasp(args) -> int:
     if args.html:
         check_writable(args.html, "HTML replay")
     t0 = time.perf_counter()
-    cloud = load_input(args)
     from topo_drake.hands import get_hand
 
     hand = get_hand(args.hand)
-    result_loops = find_input_loops(args, cloud)
+    cloud = load_input(args)
+    result_loops = find_input_loops(args, cloud, min_diameter=hand.min_loop_diameter)
     for line in result_loops.summary_lines():
         log.info(line)
     from topo_drake.grasp import generate_grasp_hypotheses

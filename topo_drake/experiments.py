@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from topo_drake.errors import NoLoopsError, ParameterError
+from topo_drake.hands import get_hand
 
 log = logging.getLogger(__name__)
 
@@ -245,11 +246,11 @@ def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | Non
     """``topology.find_loops`` with the config's loops options (min_diameter overrides the hand's)."""
     from topo_drake.topology import find_loops
 
-    kwargs = {}
     md = config.min_diameter if config.min_diameter is not None else min_diameter
-    if md is not None:
-        kwargs["hand_min_diameter"] = md
-    return find_loops(points, epsilon=config.epsilon, exact=config.exact, seed=config.seed, **kwargs)
+    if md is None:
+        md = get_hand(config.hand).min_loop_diameter
+    return find_loops(points, epsilon=config.epsilon, exact=config.exact, seed=config.seed,
+                      hand_min_diameter=md)
 
 
 def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, approach: str,
@@ -331,7 +332,7 @@ def scale_sweep(config: ExperimentConfig | None = None) -> ExperimentResult:
         f"paper: 1 loop at every scale; {PAPER['scale-sweep']['start_poses']} start poses generated, "
         f"{PAPER['scale-sweep']['rejected']} rejected; {PAPER['scale-sweep']['gli']}.",
         "every loop is tried (as the paper); the hand-size filter of `topo-drake grasp` rejects loops whose "
-        "inner diameter is below 30 mm.",
+        f"inner diameter is below {1000 * get_hand(config.hand).min_loop_diameter:.0f} mm ({config.hand}).",
         f"approach {approach}, controller {config.controller}, grasp targets every {100 * config.segment():.1f} cm "
         "along the loop.",
     ]

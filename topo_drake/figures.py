@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from topo_drake.hands import get_hand
+
 
 def _axes3d(fig, pos=111, title=""):
     ax = fig.add_subplot(pos, projection="3d")
@@ -50,23 +52,27 @@ def plot_start_poses(result, points: np.ndarray):
     ax = _axes3d(fig, title=f"start poses: {len(result.hypotheses)} accepted, {len(result.rejected)} rejected")
     _object(ax, points, result.loops.loops)
     allp = [points]
+    a_P = get_hand(result.hand).approach_axis_P
     for hyps, colour in ((result.hypotheses, "tab:green"), (result.rejected, "tab:red")):
         if not hyps:
             continue
         x = np.array([h.start_pose[:3] for h in hyps])
         ax.scatter(*x.T, s=12, c=colour, depthshade=False)
         for h in hyps:
-            a = _approach_axis(h.start_pose)
+            a = _approach_axis(h.start_pose, a_P)
             ax.plot(*np.stack([h.start_pose[:3], np.asarray(h.start_pose[:3]) + 0.08 * a]).T, color=colour, lw=0.8)
         allp.append(x)
     _equal(ax, np.vstack(allp))
     return fig
 
 
-def _approach_axis(pose) -> np.ndarray:
-    """World z axis of the palm rotation of [x, y, z, qw, qx, qy, qz]."""
+def _approach_axis(pose, a_P) -> np.ndarray:
+    """The hand's approach axis a_P (3,) in world for the palm pose [x, y, z, qw, qx, qy, qz]."""
     w, x, y, z = pose[3:7]
-    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return R @ np.asarray(a_P, float)
 
 
 def plot_grasps(result, points: np.ndarray, min_gli: float | None = None):

@@ -11,7 +11,8 @@ For each graspable loop gamma and each segment (X_i, X_{i+1}):
    ``planning.straight_line.straight_line_obstruction``);
 3. control in topology coordinates (``topo_drake.control``) until the windings stop rising;
 4. auto-grasp (``topo_drake.autograsp``);
-5. score: the Gauss linking integral of each control curve (open) with the loop (closed).
+5. score: the Gauss linking integral of each control curve (open, or closed across the
+   fingertips for a hand with ``closed_curves``) with the loop (closed).
 
 Segments run in parallel over worker processes, each with one diagram built once.
 """
@@ -131,9 +132,13 @@ class GraspResult:
 
 
 # ----------------------------------------------------------------------------- one segment
-def linking_scores(curves, loop_vertices) -> np.ndarray:
-    """Gauss linking (l,) of each open control curve with the closed loop (paper Sec. II-B).
+def linking_scores(curves, loop_vertices, closed: bool = False) -> np.ndarray:
+    """Gauss linking (l,) of each control curve with the closed loop (paper Sec. II-B).
 
+    ``closed`` (a hand's ``closed_curves``) joins each curve's last vertex to its first: the
+    segment across a gripper's fingertips. The Gauss integral of two closed curves is their
+    linking number, an integer; the analytic segment-pair terms sum to it up to round-off
+    (~1e-15), which is removed by rounding to the nearest integer.
     A curve touching the loop (possible only in penetration) has no defined linking; it is
     then evaluated with the curves moved 1 micrometre along +z rather than raising, since
     the grasp itself exists.
@@ -143,9 +148,11 @@ def linking_scores(curves, loop_vertices) -> np.ndarray:
 
     stack = np.stack(curves)
     try:
-        return gauss_linking_many(stack, loop_vertices, closed_a=False, closed_b=True)
+        g = gauss_linking_many(stack, loop_vertices, closed_a=closed, closed_b=True)
     except GeometryError:
-        return gauss_linking_many(stack + np.array([0.0, 0.0, 1e-6]), loop_vertices, closed_a=False, closed_b=True)
+        g = gauss_linking_many(stack + np.array([0.0, 0.0, 1e-6]), loop_vertices, closed_a=closed,
+                               closed_b=True)
+    return np.round(g) + 0.0 if closed else g
 
 
 def segment_seed(seed: int, k: int, i: int) -> int:
@@ -202,7 +209,7 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
     pose, u = system.scene.pose_u_from(grasp.q)
     system.set_q(grasp.q)
     curves = system.scene.control_curves()
-    gli = linking_scores(curves, loop_vertices)
+    gli = linking_scores(curves, loop_vertices, system.hand.closed_curves)
     sd = system.signed_distance(grasp.q, 0.05)
     hyp.accepted = True
     hyp.pose = pose_to_list(pose)
@@ -224,7 +231,7 @@ _WORKER: dict = {}
 
 
 def _init_worker(object_mesh, decomposition, hand, controller, params, surface, loops_vertices, stop_rule,
-                 meshcat=False, verbose=False, scenario="barrett"):
+                 meshcat=False, verbose=False, scenario=None):
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.planning import configure_ompl_output
 
@@ -299,7 +306,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
                               progress: bool = False, loops: list[int] | None = None,
                               max_segment_length: float = MAX_SEGMENT_LENGTH, stop_rule=None,
                               meshcat: bool = False, verbose: bool = False,
-                              scenario: str = "barrett") -> GraspResult:
+                              scenario: str | None = None) -> GraspResult:
     """Procedure 1 over every graspable loop and its segments.
 
     Args:
@@ -316,7 +323,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         max_segment_length: loop edges longer than this (m) are split for grasp targets.
         meshcat: show the runs in Meshcat (one worker; the URL is logged).
         verbose: let OMPL's log lines through.
-        scenario: systems/ scenario (hand model, V-HACD, controller and planner settings).
+        scenario: systems/ scenario (hand model, V-HACD, controller and planner settings);
+            default: the hand's.
 
     Returns:
         GraspResult with accepted hypotheses and rejected starts, sorted by (loop, segment).
@@ -324,6 +332,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     Raises:
         NoLoopsError: no graspable loop.
     """
+    from topo_drake.hands import get_hand
+    from topo_drake.scene import scenario_for
     from topo_drake.topology import find_loops
 
     if approach not in APPROACHES:
@@ -332,8 +342,10 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         raise ParameterError(f"unknown controller {controller!r}; choose one of: {', '.join(CONTROLLER_NAMES)}")
     t_all = time.perf_counter()
     points = np.asarray(points, dtype=np.float64)
+    scenario = scenario_for(hand, scenario)
     if loops_result is None:
-        loops_result = find_loops(points, epsilon=epsilon, seed=seed)
+        loops_result = find_loops(points, epsilon=epsilon, seed=seed,
+                                  hand_min_diameter=get_hand(hand).min_loop_diameter)
     chosen = [k for k, lp in enumerate(loops_result.loops) if lp.graspable and (loops is None or k in loops)]
     if not chosen:
         raise NoLoopsError(f"no graspable loop ({len(loops_result.loops)} loops found, none the hand can close around)")

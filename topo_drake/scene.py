@@ -39,7 +39,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.multibody.parsing import LoadModelDirectivesFromString, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import FixedOffsetFrame, JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 
 from topo_drake.collision import ConvexDecomposition, convex_decomposition
@@ -107,6 +107,14 @@ def load_scenario(source: str | Path = "barrett") -> Scenario:
         world=sc.get("world") or {}, object=sc.get("object") or {},
         signed_distance=sc.get("signed_distance") or {},
         controller=sc.get("controller"), planner=sc.get("planner"), path=path)
+
+
+def scenario_for(hand=None, scenario=None):
+    """The scenario to load: ``scenario`` when given, else the hand's own (``Hand.scenario``),
+    else "barrett"."""
+    if scenario is not None:
+        return scenario
+    return get_hand(hand).scenario if hand is not None else "barrett"
 
 
 # ----------------------------------------------------------------------------- poses
@@ -237,7 +245,7 @@ class HandScene:
     Args:
         object_mesh: trimesh.Trimesh or (vertices (N,3), faces (F,3)) in world coordinates
             (metres), or None for a hand alone.
-        scenario: systems/ name or YAML path (default "barrett").
+        scenario: systems/ name or YAML path (default: the hand's scenario, else "barrett").
         hand: override the scenario's hand (registry name or Hand).
         vhacd: V-HACD parameter overrides for the object's convex decomposition.
         decomposition: a precomputed ConvexDecomposition (skips V-HACD).
@@ -248,11 +256,11 @@ class HandScene:
             (False leaves the SceneGraph source pose port free for MultibodyPositionToGeometryPose).
     """
 
-    def __init__(self, object_mesh=None, scenario: str | Path | Scenario = "barrett", *,
+    def __init__(self, object_mesh=None, scenario: str | Path | Scenario | None = None, *,
                  hand: str | Hand | None = None, vhacd: dict | None = None,
                  decomposition: ConvexDecomposition | None = None, meshcat: bool = False,
                  builder: DiagramBuilder | None = None, connect_plant_poses: bool = True):
-        self.scenario = load_scenario(scenario)
+        self.scenario = load_scenario(scenario_for(hand, scenario))
         self.hand: Hand = get_hand(hand if hand is not None else self.scenario.hand)
         own = builder is None
         builder = DiagramBuilder() if own else builder
@@ -318,6 +326,9 @@ class HandScene:
             raise InputError(f"scenario {self.scenario.name!r} has no model instance "
                              f"{self.scenario.hand_model_instance!r}")
         self.hand_instance = self.plant.GetModelInstanceByName(self.scenario.hand_model_instance)
+        for name, parent, p_PF in self.hand.fixed_frames:  # control-curve vertices the model lacks
+            frame = self.plant.GetFrameByName(parent, self.hand_instance)
+            self.plant.AddFrame(FixedOffsetFrame(name, frame, RigidTransform(np.asarray(p_PF, dtype=float))))
 
     def _add_object(self, object_mesh, vhacd, decomposition) -> None:
         v, f = _as_mesh(object_mesh)

@@ -53,8 +53,9 @@ class ControllerParams:
         alpha: Jacobian-transpose step size (Eq. 4).
         lever: length (m) that makes rotations and joint angles commensurate with
             translations in the Jacobian-transpose step: dp = alpha W J^T K e with
-            W = diag(1/lever^2 (rotation), 1 (translation), 1/lever^2 (u)), the inverse of the
-            metric in which a radian moves a point ``lever`` metres away (a hand's size).
+            W = diag(1/lever^2 (rotation), 1 (translation), 1/lever^2 (revolute u; 1 for a
+            prismatic u, already a length)), the inverse of the metric in which a radian moves
+            a point ``lever`` metres away (a hand's size).
         clearance: distance (m) the safety filter keeps between hand and object.
         damping: fraction of the gap above ``clearance`` one step may close.
     """
@@ -218,7 +219,8 @@ class JacobianTransposeController(TopologyController):
     def __init__(self, scene, params: ControllerParams | None = None):
         super().__init__(scene, params, name="jacobian_transpose_controller")
         w = 1.0 / self.params.lever**2
-        self._metric = np.concatenate([np.full(3, w), np.ones(3), np.full(scene.hand.nu, w)])
+        u_w = [1.0 if unit == "m" else w for unit in scene.hand.u_units]  # a length needs no lever
+        self._metric = np.concatenate([np.full(3, w), np.ones(3), u_w])
 
     def step(self, gamma, J, u):
         e = self.params.gains(self.l) * task_error(gamma, self.l, self.params.delta)

@@ -73,14 +73,15 @@ class GraspDiagram:
         hand: hand registry name. controller: "diffik" or "jt".
         params: ControllerParams (default: the scenario's ``controller.params``).
         decomposition: precomputed convex decomposition.
-        scenario: systems/ scenario name or path; its ``controller`` section gives the default
+        scenario: systems/ scenario name or path (default: the hand's); its ``controller``
+            section gives the default
             gains and stop rule, its ``planner`` section the approach planner's options.
         meshcat: add a Meshcat visualizer.
     """
 
     def __init__(self, object_mesh, hand: str = "barrett", controller: str = "diffik",
                  params: ControllerParams | None = None, decomposition=None,
-                 scenario: str = "barrett", meshcat: bool = False):
+                 scenario: str | None = None, meshcat: bool = False):
         builder = DiagramBuilder()
         self.scene = HandScene(object_mesh, scenario, hand=hand, decomposition=decomposition,
                                builder=builder, connect_plant_poses=False, meshcat=meshcat)

@@ -14,7 +14,8 @@ T_i), and a hand with control curves alpha_1..alpha_l:
   ((d0 - phi) / d0)^2, phi the signed distance from Drake's SceneGraph: 0 at phi >= d0,
   C1 there, rising smoothly as phi goes to 0 (and beyond, in penetration).
 - r: distance (m) between the projection of the palm centre onto Pi_i and the line through
-  M_i along V_i1, i.e. |V_i2 . (x_palm - M_i)| (smoothed like d).
+  M_i along V_i1, i.e. |V_i2 . (x_palm - M_i)| (smoothed like d); for a hand whose start
+  axis is V_i2 (``Hand.start_axis``), the line along V_i2 and |V_i1 . (x_palm - M_i)|.
 
 (DESIGN.md: the paper's sentence swapping d and c is a typo; these are the definitions.)
 
@@ -113,10 +114,12 @@ def evaluate_task_map(scene, target: SegmentTarget, plant_context, query_object,
     J[l] = (da[:, None] * np.einsum("i,kij->kj", target.T, JX)).mean(axis=0)
     # c: collision potential from Drake signed distances
     gamma[l + 1], J[l + 1] = collision_potential(sd.distances, sd.jacobian, d0)
-    # r: palm centre's distance to the approach line M_i + t V_i1 after projection onto Pi_i
-    r, dr = _smooth_abs(np.array([(x_palm - target.M) @ target.V2]))
+    # r: palm centre's distance to the approach line M_i + t V_i1 (V_i2 for a hand whose
+    # start axis is V2) after projection onto Pi_i
+    across = target.V1 if scene.hand.start_axis == "V2" else target.V2
+    r, dr = _smooth_abs(np.array([(x_palm - target.M) @ across]))
     gamma[l + 2] = r[0]
-    J[l + 2] = dr[0] * (target.V2 @ J_palm)
+    J[l + 2] = dr[0] * (across @ J_palm)
     return gamma, J, sd
 
 

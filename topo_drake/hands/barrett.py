@@ -32,6 +32,10 @@ DH = {"Aw": 0.025, "A1": 0.050, "A2": 0.070, "A3": 0.050, "Dw": 0.084, "D3": 0.0
 #: TorqueSwitch free-running ratio distal/proximal (gear ratios 125:1 proximal, 93.75:1 distal worm).
 DISTAL_RATIO = 125.0 / 93.75 - 1.0  # = 1/3
 
+#: The fingers are about 25 mm wide, so an opening must be wider than that, with a few mm of
+#: clearance (m).
+MIN_LOOP_DIAMETER = 0.03
+
 SPREAD_MAX = math.pi
 PROXIMAL_MAX = math.radians(140.0)
 DISTAL_MAX = math.radians(48.0)
@@ -87,4 +91,5 @@ def barrett_hand() -> Hand:
         adjacent_links=adjacent,
         closing_u=(1, 2, 3),                          # the flexions; u[0] (spread) does not close
         closing_plane_normal_P=np.array([1.0, 0.0, 0.0]),  # joint axes || palm x at spread 0
+        min_loop_diameter=MIN_LOOP_DIAMETER,
     )

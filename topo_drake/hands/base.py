@@ -31,7 +31,8 @@ class Hand:
 
     Attributes:
         name: registry name ("barrett").
-        model_file: SDFormat/URDF file of the hand (floating; the palm body is not welded).
+        model_file: SDFormat/URDF file of the hand, or its package:// URL (floating; the palm
+            body is not welded).
         model_name: the model name inside the file.
         palm_body: name of the palm body (the floating base); its frame is the palm frame P.
         actuated_names: (nu,) names of the actuated coordinates u.
@@ -54,13 +55,32 @@ class Hand:
             parallel to the palm x axis at spread 0 (F1 and F2 curl in the planes x = -25 mm and
             x = +25 mm, F3 in x = 0); a spread s turns the planes of F1/F2 about the palm z axis
             by -s/+s (F3 stays), so the normal holds as stated for the open pre-shape.
+        closing_sign: (nu,) +1 where closing the hand increases u (the Barrett's flexions),
+            -1 where it decreases u (a gripper's opening); default all +1.
+        u_units: (nu,) "rad" (revolute) or "m" (prismatic) per coordinate of u; default "rad".
+        fixed_frames: frames the scene adds to the hand model before use, for control-curve
+            vertices the model file does not provide: (name, parent frame name in the hand
+            model, (3,) position in it (m)) each.
+        scenario: the scenario that loads this hand's model when none is given (default: the
+            hand's name).
+        min_loop_diameter: the smallest inner diameter (m) of a loop the hand can close around
+            (``topology.find_loops``' hand filter); default 0 (no filter).
+        closed_curves: score each control curve as a closed curve (its last vertex joined to its
+            first, across the fingertips): a parallel gripper's curve finger-palm-finger is
+            closed by the gap its fingers close, so its linking with the loop is the integer
+            linking number. The task map's windings always use the open curve (a closed
+            curve's winding is an integer, with no gradient to follow). Default False.
+        start_axis: the segment-frame axis the approach axis takes at the start pose: "V1"
+            (default, the paper's: from outside the loop towards its centre, the fingers
+            spread across the loop's plane) or "V2" (along the loop plane's normal, the fingers
+            spread along V1: one finger passes through the hole beside the bar).
 
     Raises ParameterError for closing_u indices outside [0, nu) or a zero/non-finite normal
     (which is otherwise normalised).
     """
 
     name: str
-    model_file: Path
+    model_file: Path | str
     model_name: str
     palm_body: str
     actuated_names: tuple[str, ...]
@@ -79,6 +99,13 @@ class Hand:
     adjacent_links: tuple[tuple[str, str], ...] = field(default_factory=tuple)
     closing_u: tuple[int, ...] | None = None
     closing_plane_normal_P: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    closing_sign: tuple[float, ...] | None = None
+    u_units: tuple[str, ...] | None = None
+    fixed_frames: tuple[tuple[str, str, tuple[float, float, float]], ...] = ()
+    scenario: str | None = None
+    min_loop_diameter: float = 0.0
+    closed_curves: bool = False
+    start_axis: str = "V1"
 
     def __post_init__(self):
         nu = len(self.actuated_names)
@@ -90,8 +117,25 @@ class Hand:
         norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
         if not (math.isfinite(norm) and norm > 1e-9):
             raise ParameterError(f"hand '{self.name}': closing_plane_normal_P must be a non-zero finite (3,) vector")
+        sign = (1.0,) * nu if self.closing_sign is None else tuple(float(x) for x in self.closing_sign)
+        if len(sign) != nu or any(x not in (1.0, -1.0) for x in sign):
+            raise ParameterError(f"hand '{self.name}': closing_sign must hold +1 or -1 for each of the {nu} "
+                                 f"coordinates of u, got {self.closing_sign}")
+        units = ("rad",) * nu if self.u_units is None else tuple(self.u_units)
+        if len(units) != nu or any(x not in ("rad", "m") for x in units):
+            raise ParameterError(f"hand '{self.name}': u_units must be 'rad' or 'm' for each of the {nu} "
+                                 f"coordinates of u, got {self.u_units}")
+        if not (math.isfinite(self.min_loop_diameter) and self.min_loop_diameter >= 0):
+            raise ParameterError(f"hand '{self.name}': min_loop_diameter must be >= 0 metres, "
+                                 f"got {self.min_loop_diameter}")
+        if self.start_axis not in ("V1", "V2"):
+            raise ParameterError(f"hand '{self.name}': start_axis must be 'V1' or 'V2', "
+                                 f"got {self.start_axis!r}")
         object.__setattr__(self, "closing_u", closing)  # frozen: fill in the defaults once
         object.__setattr__(self, "closing_plane_normal_P", n / norm)
+        object.__setattr__(self, "closing_sign", sign)
+        object.__setattr__(self, "u_units", units)
+        object.__setattr__(self, "scenario", self.name if self.scenario is None else str(self.scenario))
 
     @property
     def nu(self) -> int:
@@ -137,6 +181,12 @@ class Hand:
             "control_curves": [list(c) for c in self.control_curves],
             "closing_u": list(self.closing_u),
             "closing_plane_normal_P": self.closing_plane_normal_P.tolist(),
+            "closing_sign": list(self.closing_sign),
+            "u_units": list(self.u_units),
+            "scenario": self.scenario,
+            "min_loop_diameter": float(self.min_loop_diameter),
+            "closed_curves": self.closed_curves,
+            "start_axis": self.start_axis,
         }
 
 

@@ -3,6 +3,8 @@
 Paper Sec. IV: for segment i the hand starts ``START_DISTANCE`` = 50 cm from M_i along the
 half-line through M_i defined by -V_i1, oriented towards M_i, with the fingers along the
 plane Pi_i so that the initial winding numbers are positive (``initial_configuration``).
+A hand whose ``start_axis`` is "V2" (a parallel gripper) starts along -V_i2 instead, so that
+its fingers spread along V_i1 and one of them passes through the hole.
 
 Hand frame convention (``topo_drake.hands``): the approach axis is the palm normal; the
 fingers close in planes whose normal (``Hand.closing_plane_normal_P``) is set along T_i, so
@@ -14,8 +16,6 @@ starts on the 50 cm sphere (``goal_start_poses``, ``sphere_start_poses``).
 """
 
 from __future__ import annotations
-
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -35,8 +35,15 @@ GOAL_TILTS = tuple(float(a) for a in np.deg2rad(
 SPHERE_CANDIDATES = 64  # seeded directions tried for starts on the START_DISTANCE sphere
 
 
+def start_axis(target, hand=None) -> np.ndarray:
+    """The approach direction (3,) of the start pose: V_i1 (the paper's), or V_i2 for a hand
+    whose ``start_axis`` is "V2" (its fingers then spread along V_i1, one through the hole)."""
+    return np.asarray(target.V2 if hand is not None and hand.start_axis == "V2" else target.V1, float)
+
+
 def start_rotation(target, flip: bool = False, hand=None) -> np.ndarray:
-    """Palm rotation R_WP (3,3) facing M_i: approach axis = V_i1, finger-plane normal = +-T_i.
+    """Palm rotation R_WP (3,3) facing M_i: approach axis = the hand's start axis (V_i1, or
+    V_i2, see ``start_axis``), finger-plane normal = +-T_i.
 
     Args:
         target: ``SegmentTarget`` (M, T, V1, V2).
@@ -44,22 +51,30 @@ def start_rotation(target, flip: bool = False, hand=None) -> np.ndarray:
         hand: the ``Hand`` whose palm-frame axes are used (its approach axis and the normal
             of its fingers' closing planes; default: +z and +x, as for the Barrett hand).
     """
+    return facing_rotation(start_axis(target, hand), target.T, flip, hand)
+
+
+def facing_rotation(approach_W, normal_W, flip: bool = False, hand=None) -> np.ndarray:
+    """Palm rotation R_WP (3,3) with the approach axis along ``approach_W`` (3,) and the
+    finger-plane normal along +-``normal_W`` (3,), orthogonal to it; see ``start_rotation``."""
     a_P = np.array([0.0, 0.0, 1.0]) if hand is None else np.asarray(hand.approach_axis_P, float)
     n_P = np.array([1.0, 0.0, 0.0]) if hand is None else np.asarray(hand.closing_plane_normal_P, float)
     b_P = np.cross(a_P, n_P)
     s = -1.0 if flip else 1.0
-    # map palm axes (n, b, a) to world (s T, s (V1 x T), V1): right-handed since a = n x b
-    n_W = s * np.asarray(target.T, float)
-    a_W = np.asarray(target.V1, float)
+    # map palm axes (n, b, a) to world (s N, s (A x N), A): right-handed since a = n x b
+    n_W = s * np.asarray(normal_W, float)
+    a_W = np.asarray(approach_W, float)
     b_W = np.cross(a_W, n_W)
     P = np.stack([n_P, b_P, a_P], axis=1)
     W = np.stack([n_W, b_W, a_W], axis=1)
     return W @ P.T
 
 
-def start_position(target, rotation: np.ndarray, palm_centre_P, distance: float = START_DISTANCE) -> np.ndarray:
-    """Palm origin (3,) so that the palm centre lies ``distance`` metres from M_i along -V_i1."""
-    centre_W = np.asarray(target.M, float) - distance * np.asarray(target.V1, float)
+def start_position(target, rotation: np.ndarray, palm_centre_P, distance: float = START_DISTANCE,
+                   hand=None) -> np.ndarray:
+    """Palm origin (3,) so that the palm centre lies ``distance`` metres from M_i back along
+    the hand's start axis (-V_i1, or -V_i2, see ``start_axis``)."""
+    centre_W = np.asarray(target.M, float) - distance * start_axis(target, hand)
     return centre_W - rotation @ np.asarray(palm_centre_P, float)
 
 
@@ -77,7 +92,8 @@ def initial_configuration(system, target, distance=None):
     best = None
     for flip in (False, True):
         R = start_rotation(target, flip, hand)
-        x = start_position(target, R, hand.palm_centre_P, START_DISTANCE if distance is None else distance)
+        x = start_position(target, R, hand.palm_centre_P,
+                           START_DISTANCE if distance is None else distance, hand)
         q = system.scene.q_from(RigidTransform(RotationMatrix(R), x), hand.open_u)
         w = system.task_coordinates(q, target)[: len(hand.control_curves)]
         if best is None or w.min() > best[1].min():
@@ -122,14 +138,14 @@ def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDID
     normal0 = R0 @ n_P
     dirs = np.random.default_rng(seed).normal(size=(n, 3))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    dirs = dirs[np.argsort(-(dirs @ -np.asarray(target.V1, float)), kind="stable")]
+    dirs = dirs[np.argsort(-(dirs @ -start_axis(target, hand)), kind="stable")]
     out = []
     for u in dirs:
         a = -u  # approach axis: towards M_i
         nrm = normal0 - (normal0 @ a) * a
         if np.linalg.norm(nrm) < 1e-6:
             continue
-        R = start_rotation(SimpleNamespace(T=nrm / np.linalg.norm(nrm), V1=a), False, hand)
+        R = facing_rotation(a, nrm / np.linalg.norm(nrm), False, hand)
         out.append(_pose_from(R, M + distance * u, hand.palm_centre_P))
     return out
 

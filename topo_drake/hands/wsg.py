@@ -36,13 +36,13 @@ from topo_drake.hands.base import Hand, register_hand
 MODEL_URL = "package://drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf"
 
 #: Geometry of the SDF (metres), in the palm frame P unless said otherwise.
-FINGER_JOINT_X = 0.0115           # |x| of each finger frame at zero joint travel
+FINGER_JOINT_X = 0.0115  # |x| of each finger frame at zero joint travel
 FINGER_JOINT_Y = 0.028 + 0.049133  # y of the finger frames (finger pose y minus the body pose y)
-FINGER_HALF_LENGTH = 0.041        # half of the finger box's 82 mm along y (finger frame)
-FINGER_THICKNESS = 0.012          # finger box along x
-PAD_INSET = 0.008 + 0.001         # tip pads' inner surface from the finger centre line (x)
-PALM_FACE_Y = 0.0725 / 2          # the body box's front face
-TRAVEL = 0.055                    # each finger's joint range (m)
+FINGER_HALF_LENGTH = 0.041  # half of the finger box's 82 mm along y (finger frame)
+FINGER_THICKNESS = 0.012  # finger box along x
+PAD_INSET = 0.008 + 0.001  # tip pads' inner surface from the finger centre line (x)
+PALM_FACE_Y = 0.0725 / 2  # the body box's front face
+TRAVEL = 0.055  # each finger's joint range (m)
 
 OPENING_MAX = 2 * TRAVEL
 #: The gripper's top speed: 420 mm/s of opening (Schunk's data sheet for the WSG 50).

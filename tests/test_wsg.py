@@ -1,0 +1,367 @@
+"""The Schunk WSG 50 gripper: its description against the SDF's own geometry (parsed here from
+the XML, independently of Drake), its Jacobians against finite differences, and the controller
+closing it around a torus."""
+
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from topo_drake.hands import get_hand, hand_names
+
+pytest.importorskip("pydrake")
+from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
+
+from topo_drake.packages import local_drake_models  # noqa: E402
+
+pytestmark = pytest.mark.xdist_group("drake_wsg")
+
+SDF_REL = "wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf"
+
+
+def _sdf_root():
+    base = local_drake_models()
+    if base is None or not (base / SDF_REL).is_file():
+        pytest.skip("needs the local drake_models copy (TOPO_DRAKE_DRAKE_MODELS)")
+    return ET.parse(base / SDF_REL).getroot().find("model")
+
+
+def _pose(text):
+    """4x4 transform of an SDF <pose> "x y z roll pitch yaw" (fixed-axis roll, pitch, yaw)."""
+    v = [float(x) for x in (text or "0 0 0 0 0 0").split()]
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", v[3:]).as_matrix()
+    T[:3, 3] = v[:3]
+    return T
+
+
+class SdfGripper:
+    """The gripper as the SDF describes it: link poses in the model frame, joint axes (in the
+    child link's frame, SDF 1.7's default), limits, collision boxes and spheres."""
+
+    def __init__(self, model):
+        self.links = {lk.get("name"): lk for lk in model.findall("link")}
+        self.X_ML = {n: _pose(lk.findtext("pose")) for n, lk in self.links.items()}
+        self.joints = {}
+        for j in model.findall("joint"):
+            axis = j.find("axis")
+            self.joints[j.findtext("child")] = {
+                "name": j.get("name"),
+                "type": j.get("type"),
+                "xyz": np.array([float(x) for x in axis.findtext("xyz").split()]),
+                "lower": float(axis.find("limit").findtext("lower")),
+                "upper": float(axis.find("limit").findtext("upper")),
+            }
+
+    def box(self, link):
+        for c in self.links[link].findall("collision"):
+            size = c.find("geometry/box/size")
+            if size is not None:
+                return np.array([float(x) for x in size.text.split()]), _pose(c.findtext("pose"))[:3, 3]
+        raise AssertionError(f"no box on {link}")
+
+    def spheres(self, link):
+        out = []
+        for c in self.links[link].findall("collision"):
+            r = c.find("geometry/sphere/radius")
+            if r is not None:
+                out.append((_pose(c.findtext("pose"))[:3, 3], float(r.text)))
+        return out
+
+    def point_in_palm(self, link, p_L, q):
+        """A point p_L fixed in ``link`` at joint travel q, in the palm (``body``) frame."""
+        j = self.joints[link]
+        X = self.X_ML[link].copy()
+        X[:3, 3] += q * (X[:3, :3] @ j["xyz"])  # prismatic: the child slides along its axis
+        p_M = X[:3, :3] @ p_L + X[:3, 3]
+        X_MB = self.X_ML["body"]
+        return X_MB[:3, :3].T @ (p_M - X_MB[:3, 3])
+
+
+@pytest.fixture(scope="module")
+def sdf():
+    return SdfGripper(_sdf_root())
+
+
+@pytest.fixture(scope="module")
+def scene():
+    from topo_drake.scene import HandScene
+
+    _sdf_root()
+    return HandScene(hand="wsg")
+
+
+def test_registry_and_description():
+    hand = get_hand("wsg")
+    assert hand_names() == ["barrett", "wsg"]
+    assert hand.nu == 1 and hand.n_tangent == 7 and hand.actuated_names == ("opening",)
+    assert hand.u_units == ("m",) and hand.closing_sign == (-1.0,) and hand.closing_u == (0,)
+    assert hand.scenario == "wsg" and hand.start_axis == "V2" and hand.closed_curves
+    assert get_hand("barrett").closing_sign == (1.0,) * 4 and get_hand("barrett").min_loop_diameter == 0.03
+    d = hand.to_dict()
+    assert d["model_file"].startswith("package://drake_models/wsg_50_description/")
+    assert d["control_curves"] == [["left_tip", "left_root", "palm_centre", "right_root", "right_tip"]]
+
+
+def test_unknown_hand_lists_the_hands_in_one_line():
+    proc = subprocess.run(
+        [sys.executable, "-m", "topo_drake.cli", "grasp", "cup", "--hand", "shadow"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr == "topo-drake: error: unknown hand 'shadow'; available: barrett, wsg\n"
+    assert proc.stdout == ""
+
+
+def test_limits_and_coupling_are_the_sdf_joints(sdf, scene):
+    hand = scene.hand
+    left, right = sdf.joints["left_finger"], sdf.joints["right_finger"]
+    assert hand.joint_names == (left["name"], right["name"])
+    np.testing.assert_allclose(hand.joint_lower, [left["lower"], right["lower"]])
+    np.testing.assert_allclose(hand.joint_upper, [left["upper"], right["upper"]])
+    # the opening spans both fingers' travel; each finger takes half of it
+    assert hand.u_upper[0] == pytest.approx(
+        (left["upper"] - left["lower"]) + (right["upper"] - right["lower"])
+    )
+    for u in (0.0, 0.03, 0.11):
+        qL, qR = hand.joint_positions([u])
+        assert qR == pytest.approx(u / 2) and qL == pytest.approx(-u / 2)
+    # Drake's own joint limits agree
+    plant = scene.plant
+    for name, lo, hi in (
+        (left["name"], left["lower"], left["upper"]),
+        (right["name"], right["lower"], right["upper"]),
+    ):
+        j = plant.GetJointByName(name)
+        assert j.position_lower_limits()[0] == pytest.approx(lo) and j.position_upper_limits()[
+            0
+        ] == pytest.approx(hi)
+
+
+def test_fingertips_over_the_opening_range_match_the_sdf(sdf, scene):
+    """Each control-curve vertex against the SDF: fingertips and roots at the ends of each
+    finger's collision box, the palm centre at the middle of the body box's front face."""
+    hand = scene.hand
+    (size_f, c_f), (size_b, c_b) = sdf.box("right_finger"), sdf.box("body")
+    assert np.allclose(sdf.box("left_finger")[0], size_f)
+    tip, root = c_f + [0, size_f[1] / 2, 0], c_f - [0, size_f[1] / 2, 0]
+    palm = c_b + [0, size_b[1] / 2, 0]
+    worst = 0.0
+    rng = np.random.default_rng(5)
+    for u in np.linspace(0.0, hand.u_upper[0], 12):
+        qL, qR = -u / 2, u / 2
+        want = np.array(
+            [
+                sdf.point_in_palm("left_finger", tip, qL),
+                sdf.point_in_palm("left_finger", root, qL),
+                palm,
+                sdf.point_in_palm("right_finger", root, qR),
+                sdf.point_in_palm("right_finger", tip, qR),
+            ]
+        )
+        # in the palm frame, and after an arbitrary palm pose
+        X = RigidTransform(
+            RotationMatrix(Rotation.random(random_state=rng).as_matrix()), rng.uniform(-0.3, 0.3, 3)
+        )
+        for pose, w in ((RigidTransform(), want), (X, want @ X.rotation().matrix().T + X.translation())):
+            scene.set_configuration(pose, [u])
+            (got,) = scene.control_curves()
+            worst = max(worst, np.abs(got - w).max())
+        # the fingertips are u + (twice the tip-to-tip offset at u = 0) apart and symmetric
+        assert want[4, 0] == pytest.approx(-want[0, 0]) and want[4, 0] - want[0, 0] == pytest.approx(
+            u + 0.023
+        )
+    assert worst < 1e-9
+    # the fingers stand on the palm face and reach 82 mm past it
+    assert root[1] + sdf.X_ML["right_finger"][1, 3] - sdf.X_ML["body"][1, 3] == pytest.approx(
+        palm[1], abs=1e-3
+    )
+    np.testing.assert_allclose(hand.palm_centre_P, palm, atol=1e-12)
+
+
+def test_pad_gap_and_min_loop_diameter_from_the_sdf(sdf, scene):
+    """The tip pads (small spheres) stand proud of the finger boxes on the inner side: the pad
+    gap is u + 5 mm, and the finger is 15 mm thick with them; the minimum loop adds the
+    controller's 1.5 mm clearance on both sides."""
+    hand = scene.hand
+    size_f, c_f = sdf.box("right_finger")
+    spheres = sdf.spheres("right_finger")
+    inner = min(p[0] - r for p, r in spheres)  # innermost pad surface, finger frame x
+    thickness = (c_f[0] + size_f[0] / 2) - inner
+    assert thickness == pytest.approx(0.015)
+    assert hand.min_loop_diameter == pytest.approx(thickness + 2 * 0.0015)
+    for u in (0.0, 0.05):
+        gap = (
+            sdf.point_in_palm("right_finger", np.array([inner, 0, 0]), u / 2)[0]
+            - sdf.point_in_palm("left_finger", np.array([inner, 0, 0]), -u / 2)[0]
+        )
+        assert gap == pytest.approx(u + 0.005)
+    # the collision geometry Drake loaded is the same: the right finger's inner extent
+    scene.set_configuration(RigidTransform(), [0.05])
+    meshes = scene.hand_meshes()
+    assert meshes["right_finger"].bounds[0, 0] - meshes["left_finger"].bounds[1, 0] == pytest.approx(
+        0.055, abs=2e-4
+    )
+
+
+def _exp(w):
+    return Rotation.from_rotvec(w).as_matrix()
+
+
+def _perturbed(X, u, dp, h):
+    R = _exp(dp[:3] * h) @ X.rotation().matrix()
+    return RigidTransform(RotationMatrix(R), X.translation() + dp[3:6] * h), u + dp[6:] * h
+
+
+def test_control_curve_and_palm_jacobians_match_finite_differences(scene):
+    rng = np.random.default_rng(3)
+    hand = scene.hand
+    h = 1e-6
+    for _ in range(8):
+        X = RigidTransform(
+            RotationMatrix(Rotation.random(random_state=rng).as_matrix()), rng.uniform(-0.5, 0.5, 3)
+        )
+        u = rng.uniform(hand.u_lower + 1e-3, hand.u_upper - 1e-3)
+        scene.set_configuration(X, u)
+        (J,) = scene.control_curve_jacobians()
+        c, Jc = scene.palm_centre_jacobian()
+        for i in range(hand.n_tangent):
+            e = np.zeros(hand.n_tangent)
+            e[i] = 1.0
+            scene.set_configuration(*_perturbed(X, u, e, h))
+            (cp,), xp = scene.control_curves(), scene.palm_centre()
+            scene.set_configuration(*_perturbed(X, u, e, -h))
+            (cm,), xm = scene.control_curves(), scene.palm_centre()
+            np.testing.assert_allclose(J[:, :, i], (cp - cm) / (2 * h), atol=1e-7)
+            np.testing.assert_allclose(Jc[:, i], (xp - xm) / (2 * h), atol=1e-7)
+        # opening moves each fingertip by half the opening rate along the palm x axis (to 1e-6:
+        # the SDF turns the left finger by 3.141592 rad, not pi)
+        np.testing.assert_allclose(J[0, :, 6], -0.5 * X.rotation().matrix()[:, 0], atol=1e-6)
+        np.testing.assert_allclose(J[4, :, 6], 0.5 * X.rotation().matrix()[:, 0], atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- on a torus
+@pytest.fixture(scope="module")
+def torus_setup():
+    from topo_drake.control.diagram import GraspDiagram
+    from topo_drake.grasp import subdivide_loop
+    from topo_drake.io import load_points
+    from topo_drake.topology import find_loops, segment_frames
+
+    _sdf_root()
+    cloud = load_points("torus", seed=0)
+    loops = find_loops(cloud.points, hand_min_diameter=get_hand("wsg").min_loop_diameter)
+    assert len(loops.loops) == 1
+    frames = segment_frames(subdivide_loop(loops.loops[0].vertices))
+    return cloud, loops, frames, GraspDiagram(cloud.mesh, hand="wsg")
+
+
+@pytest.mark.parametrize("where", ["start", "near contact"])
+def test_task_jacobian_equals_finite_differences(torus_setup, where):
+    from topo_drake.control.diagram import StopRule
+    from topo_drake.control.task_map import SegmentTarget, evaluate_task_map
+    from topo_drake.planning import initial_configuration
+
+    _, _, frames, system = torus_setup
+    scene = system.scene
+    target = SegmentTarget.from_frames(frames, 3)
+    q, _ = initial_configuration(system, target)
+    if where == "near contact":
+        q = system.run(target, q, StopRule(max_iterations=400)).q
+
+    def gamma(q):
+        system.set_q(q)
+        return evaluate_task_map(scene, target, scene.plant_context, system.query_object())
+
+    g, J, _ = gamma(q)
+    if where == "near contact":
+        assert g[2] > 0, "the configuration should be inside the collision band"
+    _, u = scene.pose_u_from(q)
+    free = np.r_[np.ones(6), (u > 1e-4) & (u < system.hand.u_upper - 1e-4)]
+    rng = np.random.default_rng(1)
+    h = 1e-6
+    for _ in range(3):
+        dp = rng.normal(size=system.hand.n_tangent) * free
+        dp /= np.linalg.norm(dp)
+        qp = scene.q_from(*scene.integrate(*scene.pose_u_from(q), h * dp))
+        qm = scene.q_from(*scene.integrate(*scene.pose_u_from(q), -h * dp))
+        np.testing.assert_allclose(J @ dp, (gamma(qp)[0] - gamma(qm)[0]) / (2 * h), rtol=2e-4, atol=2e-6)
+
+
+def test_start_pose_approaches_along_v2_with_the_fingers_across_the_bar(torus_setup):
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.planning import initial_configuration
+
+    _, _, frames, system = torus_setup
+    target = SegmentTarget.from_frames(frames, 0)
+    q, w0 = initial_configuration(system, target)
+    pose, u = system.scene.pose_u_from(q)
+    R = pose.rotation().matrix()
+    np.testing.assert_allclose(R @ system.hand.approach_axis_P, target.V2, atol=1e-12)  # towards M_i along V2
+    assert abs(R[:, 2] @ target.T) == pytest.approx(1.0)  # fingers close in planes normal to the bar
+    assert abs(R[:, 0] @ target.V1) == pytest.approx(1.0)  # and spread along V1: one through the hole
+    np.testing.assert_allclose(system.scene.palm_centre(), target.M - 0.5 * target.V2, atol=1e-12)
+    assert w0[0] > 0 and u[0] == pytest.approx(system.hand.open_u[0])
+
+
+@pytest.mark.parametrize("controller", ["diffik", "jt"])
+def test_grasp_around_the_torus_links_it(torus_setup, controller):
+    """The controller wraps the gripper round the bar, auto-grasp closes it (the opening
+    shrinks until the pads touch), and the closed finger curve links the torus's loop; the
+    open curve alone comes close to 1 too (independent of the closing segment)."""
+    from topo_drake.control.diagram import GraspDiagram
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.grasp import grasp_segment
+    from topo_drake.invariants import gauss_linking
+
+    cloud, loops, frames, system = torus_setup
+    if controller == "jt":
+        system = GraspDiagram(
+            cloud.mesh, hand="wsg", controller="jt", decomposition=system.scene.decomposition
+        )
+    loop = loops.loops[0].vertices
+    surface = loops.complex.boundary_surface()
+    linked = 0
+    for i in (0, 3):
+        hyp = grasp_segment(system, loop, 0, i, SegmentTarget.from_frames(frames, i), surface, "straight")
+        assert hyp.accepted and hyp.min_distance >= -0.001
+        assert hyp.autograsp["fingers"]["opening"] in ("contact", "contact at start")
+        (curve,) = np.asarray(hyp.control_curves)
+        assert hyp.gauss_linking[0] == round(gauss_linking(curve, loop, closed_a=True, closed_b=True))
+        if hyp.max_gauss_linking == 1.0:
+            linked += 1
+            # the 30 mm bar lies between the fingers, whose boxes leave u + 11 mm: they stop on
+            # it, not inside it (the 3 mm tip pads are beyond the bar)
+            assert hyp.u[0] + 0.011 > 0.03 - 0.002
+            assert gauss_linking(curve, loop, closed_a=False, closed_b=True) > 0.5
+    assert linked >= 1
+
+
+def test_auto_grasp_closes_the_opening_onto_a_block():
+    """A 40 mm block between the open fingers: auto-grasp moves the palm up to it, then shrinks
+    the opening until the pads touch it (pad gap u + 5 mm = 40 mm plus the contact band)."""
+    import trimesh
+
+    from topo_drake.autograsp import CONTACT, auto_grasp
+    from topo_drake.control.diagram import GraspDiagram
+
+    _sdf_root()
+    block = trimesh.creation.box(extents=[0.04, 0.08, 0.03])  # long enough to reach the tip pads
+    block.apply_translation([0.0, 0.125, 0.0])
+    system = GraspDiagram(block, hand="wsg")
+    q = system.scene.q_from(RigidTransform(), [0.09])
+    g = auto_grasp(system, q)
+    pose, u = system.scene.pose_u_from(g.q)
+    assert g.fingers == {"opening": "contact"}
+    # both pads stop where the signed distance reaches the contact band, CONTACT from the block
+    assert u[0] + 0.005 == pytest.approx(0.04 + 2 * CONTACT, abs=1e-4)
+    # the palm moved forward until contact with the block's near face (y = 0.085)
+    assert pose.translation()[1] + system.hand.palm_centre_P[1] == pytest.approx(0.085, abs=CONTACT + 1e-4)
+    assert g.travel == pytest.approx(0.085 - system.hand.palm_centre_P[1], abs=CONTACT + 1e-4)
+    assert math.isfinite(system.signed_distance(g.q, 0.01).min_distance)

@@ -99,9 +99,9 @@ def test_registry_and_description():
     hand = get_hand("wsg")
     assert hand_names() == ["barrett", "wsg"]
     assert hand.nu == 1 and hand.n_tangent == 7 and hand.actuated_names == ("opening",)
-    assert hand.u_units == ("m",) and hand.closing_sign == (-1.0,) and hand.closing_u == (0,)
+    assert hand.u_units == ("m",) and hand.closing_signs == (-1.0,) and hand.closing_u == (0,)
     assert hand.scenario == "wsg" and hand.start_axis == "V2" and hand.closed_curves
-    assert get_hand("barrett").closing_sign == (1.0,) * 4 and get_hand("barrett").min_loop_diameter == 0.03
+    assert get_hand("barrett").closing_signs == (1.0,) * 3 and get_hand("barrett").min_loop_diameter == 0.03
     d = hand.to_dict()
     assert d["model_file"].startswith("package://drake_models/wsg_50_description/")
     assert d["control_curves"] == [["left_tip", "left_root", "palm_centre", "right_root", "right_tip"]]

@@ -4,7 +4,7 @@
    within ``contact`` metres), at most ``max_travel``; no contact within reach: no move.
 2. Close the fingers one by one, each until one of its links touches the object or another
    (non-adjacent) hand link, or its joint limit (closing moves u[k] towards u_upper, or
-   towards u_lower for a coordinate whose ``closing_sign`` is -1, a gripper's opening).
+   towards u_lower for a coordinate whose ``closing_signs`` entry is -1, a gripper's opening).
 
 Contact comes from Drake signed distances through ``GraspDiagram.signed_distance``. Each
 motion is a coarse march followed by bisection, so the final configurations keep
@@ -95,7 +95,7 @@ def auto_grasp(system, q, max_travel: float = 0.1, contact: float = CONTACT) -> 
             travel = s
             pose = moved(s)
     fingers = {}
-    for k in hand.closing_u:
+    for k, sign in zip(hand.closing_u, hand.closing_signs):
         links = finger_links(scene, k)
         name = hand.actuated_names[k]
 
@@ -107,7 +107,7 @@ def auto_grasp(system, q, max_travel: float = 0.1, contact: float = CONTACT) -> 
         if touches(u[k]):
             fingers[name] = "contact at start"
             continue
-        limit = hand.u_upper[k] if hand.closing_sign[k] > 0 else hand.u_lower[k]
+        limit = hand.u_upper[k] if sign > 0 else hand.u_lower[k]
         step = FINGER_STEP_LENGTH if hand.u_units[k] == "m" else FINGER_STEP
         x, touched = _march(touches, u[k], limit, step)
         u[k] = x

@@ -55,8 +55,9 @@ class Hand:
             parallel to the palm x axis at spread 0 (F1 and F2 curl in the planes x = -25 mm and
             x = +25 mm, F3 in x = 0); a spread s turns the planes of F1/F2 about the palm z axis
             by -s/+s (F3 stays), so the normal holds as stated for the open pre-shape.
-        closing_sign: (nu,) +1 where closing the hand increases u (the Barrett's flexions),
-            -1 where it decreases u (a gripper's opening); default all +1.
+        closing_signs: one per entry of closing_u: +1 where closing the hand increases that
+            coordinate (the Barrett's flexions), -1 where it decreases it (a gripper's
+            opening); default all +1.
         u_units: (nu,) "rad" (revolute) or "m" (prismatic) per coordinate of u; default "rad".
         fixed_frames: frames the scene adds to the hand model before use, for control-curve
             vertices the model file does not provide: (name, parent frame name in the hand
@@ -99,7 +100,7 @@ class Hand:
     adjacent_links: tuple[tuple[str, str], ...] = field(default_factory=tuple)
     closing_u: tuple[int, ...] | None = None
     closing_plane_normal_P: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
-    closing_sign: tuple[float, ...] | None = None
+    closing_signs: tuple[float, ...] | None = None
     u_units: tuple[str, ...] | None = None
     fixed_frames: tuple[tuple[str, str, tuple[float, float, float]], ...] = ()
     scenario: str | None = None
@@ -117,10 +118,10 @@ class Hand:
         norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
         if not (math.isfinite(norm) and norm > 1e-9):
             raise ParameterError(f"hand '{self.name}': closing_plane_normal_P must be a non-zero finite (3,) vector")
-        sign = (1.0,) * nu if self.closing_sign is None else tuple(float(x) for x in self.closing_sign)
-        if len(sign) != nu or any(x not in (1.0, -1.0) for x in sign):
-            raise ParameterError(f"hand '{self.name}': closing_sign must hold +1 or -1 for each of the {nu} "
-                                 f"coordinates of u, got {self.closing_sign}")
+        signs = (1.0,) * len(closing) if self.closing_signs is None else tuple(map(float, self.closing_signs))
+        if len(signs) != len(closing) or any(x not in (1.0, -1.0) for x in signs):
+            raise ParameterError(f"hand '{self.name}': closing_signs must hold +1 or -1 for each of the "
+                                 f"{len(closing)} closing coordinates, got {self.closing_signs}")
         units = ("rad",) * nu if self.u_units is None else tuple(self.u_units)
         if len(units) != nu or any(x not in ("rad", "m") for x in units):
             raise ParameterError(f"hand '{self.name}': u_units must be 'rad' or 'm' for each of the {nu} "
@@ -133,7 +134,7 @@ class Hand:
                                  f"got {self.start_axis!r}")
         object.__setattr__(self, "closing_u", closing)  # frozen: fill in the defaults once
         object.__setattr__(self, "closing_plane_normal_P", n / norm)
-        object.__setattr__(self, "closing_sign", sign)
+        object.__setattr__(self, "closing_signs", signs)
         object.__setattr__(self, "u_units", units)
         object.__setattr__(self, "scenario", self.name if self.scenario is None else str(self.scenario))
 
@@ -181,7 +182,7 @@ class Hand:
             "control_curves": [list(c) for c in self.control_curves],
             "closing_u": list(self.closing_u),
             "closing_plane_normal_P": self.closing_plane_normal_P.tolist(),
-            "closing_sign": list(self.closing_sign),
+            "closing_signs": list(self.closing_signs),
             "u_units": list(self.u_units),
             "scenario": self.scenario,
             "min_loop_diameter": float(self.min_loop_diameter),

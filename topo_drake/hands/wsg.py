@@ -89,7 +89,7 @@ def wsg_hand() -> Hand:
         adjacent_links=(("body", "left_finger"), ("body", "right_finger")),
         closing_u=(0,),
         closing_plane_normal_P=np.array([0.0, 0.0, 1.0]),
-        closing_sign=(-1.0,),
+        closing_signs=(-1.0,),
         u_units=("m",),
         fixed_frames=FRAMES,
         scenario="wsg",

@@ -159,7 +159,10 @@ def build_hold_plant(
     for name in hand.joint_names:
         joint = plant.GetJointByName(name, hand_instance)
         actuator = _actuator_of(plant, joint)
-        actuator.set_controller_gains(PdControllerGains(p=s.kp, d=s.kd))
+        if joint.type_name() == "prismatic":
+            actuator.set_controller_gains(PdControllerGains(p=s.kp_prismatic, d=s.kd_prismatic))
+        else:
+            actuator.set_controller_gains(PdControllerGains(p=s.kp, d=s.kd))
     plant.Finalize()
 
     hand_geometry = []

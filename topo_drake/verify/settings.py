@@ -39,6 +39,10 @@ class PhysicsSettings:
             the Barrett): with kp = 20 N m/rad and 0.05 rad a proximal joint in contact pushes
             with 1 N m, about 10-14 N at the finger's middle, against the 2.9 N weight of a
             0.3 kg object.
+        kp_prismatic, kd_prismatic, squeeze_length: the same for a prismatic finger joint and
+            a closing coordinate that is a length (``Hand.u_units`` "m", a gripper's opening):
+            N/m, N s/m and m; 2000 N/m and 5 mm press each finger on with 10 N, as the
+            Barrett's proximal joints.
         density: object density (kg/m^3) when its mesh is watertight.
         fallback_mass: object mass (kg) when the mesh is not watertight.
         force_period: the applied acceleration (gravity + shaking) is held for this long
@@ -54,6 +58,9 @@ class PhysicsSettings:
     kp: float = 20.0
     kd: float = 0.2
     squeeze: float = 0.05
+    kp_prismatic: float = 2000.0
+    kd_prismatic: float = 10.0
+    squeeze_length: float = 0.005
     density: float = 1000.0
     fallback_mass: float = 0.3
     force_period: float = 5e-3
@@ -61,11 +68,12 @@ class PhysicsSettings:
     def __post_init__(self):
         if not (0 < self.time_step <= 1e-3):
             raise ParameterError(f"time step must be in (0, 1 ms], got {self.time_step}")
-        for name in ("point_stiffness", "dissipation", "kp", "density", "fallback_mass", "force_period"):
+        for name in ("point_stiffness", "dissipation", "kp", "kp_prismatic", "density", "fallback_mass",
+                     "force_period"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be positive, got {v}")
-        for name in ("friction", "cage_friction", "kd", "squeeze"):
+        for name in ("friction", "cage_friction", "kd", "squeeze", "kd_prismatic", "squeeze_length"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ParameterError(f"{name} must be non-negative, got {v}")
@@ -142,6 +150,7 @@ def finger_targets(hand, u, settings: PhysicsSettings | None = None) -> np.ndarr
     s = settings or PhysicsSettings()
     uu = hand.check_u(u).copy()
     signs = getattr(hand, "closing_signs", None) or (1.0,) * len(hand.closing_u)
+    units = getattr(hand, "u_units", None) or ("rad",) * hand.nu
     for k, sign in zip(hand.closing_u, signs):
-        uu[k] += sign * s.squeeze
+        uu[k] += sign * (s.squeeze_length if units[k] == "m" else s.squeeze)
     return np.clip(hand.coupling @ uu, hand.joint_lower, hand.joint_upper)

@@ -273,3 +273,46 @@ def test_finger_targets_add_the_squeeze_through_the_coupling():
     assert finger_targets(hand, CLOSED, s)[2] == pytest.approx(math.radians(140))  # clipped at the limit
     with pytest.raises(ParameterError):
         PhysicsSettings(time_step=0.002)
+
+
+# ----------------------------------------------------------------------------- summary
+def test_roc_auc_is_the_pairwise_ordering_probability():
+    from topo_drake.verify.summary import roc_auc, roc_curve
+
+    rng = np.random.default_rng(0)
+    s = np.round(rng.normal(size=60), 1)  # with ties
+    y = rng.random(60) < 0.4
+    pos, neg = s[y], s[~y]
+    brute = np.mean([(p > n) + 0.5 * (p == n) for p in pos for n in neg])
+    assert roc_auc(s, y) == pytest.approx(brute)
+    fpr, tpr = roc_curve(s, y)
+    assert np.trapezoid(tpr, fpr) == pytest.approx(brute)  # the area under the curve it draws
+    assert roc_auc([0.1, 0.2, 0.9, 1.2], [False, False, True, True]) == 1.0
+    assert roc_auc([0.1, 0.2, 0.9, 1.2], [True, True, False, False]) == 0.0
+    assert math.isnan(roc_auc([0.1, 0.2], [True, True]))
+
+
+def test_verification_summary_shares():
+    from topo_drake.verify.summary import verification_summary
+
+    def hyp(g, caged, held, cage):
+        return {
+            "max_gauss_linking": g,
+            "verification": {
+                "escape": {"status": "no escape found" if caged else "escaped"},
+                "hold": {"held": held},
+                "cage_hold": {"held": cage},
+            },
+        }
+
+    hs = [
+        hyp(1.2, True, True, True),
+        hyp(0.9, True, True, False),
+        hyp(0.1, False, True, False),
+        hyp(0.0, False, False, False),
+        {"max_gauss_linking": 2.0},
+    ]  # the last one not verified
+    s = verification_summary(hs)
+    assert s["verified"] == 4
+    assert s["caged"] == 0.5 and s["held"] == 0.75 and s["cage_held"] == 0.25
+    assert s["auc_caged"] == 1.0 and s["auc_cage_held"] == 1.0 and s["auc_held"] == 1.0

@@ -127,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_input_arguments(p)
     add_loops_arguments(p)
     add_grasp_arguments(p)
+    from topo_drake.verify.command import add_verify_options, add_verify_parser
+
+    add_verify_options(p, flag=True)
     o = p.add_argument_group("output")
     o.add_argument("--out", metavar="DIR", default=None,
                    help="write grasps.json and the figures here (default results/grasp/<input name>)")
@@ -137,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write a self-contained HTML 3-D replay (Meshcat recording) of the best grasp")
     p.set_defaults(func=cmd_grasp)
 
+    add_verify_parser(sub, parents=[verbosity])
     add_experiment_parser(sub, parents=[verbosity])
     return parser
 
@@ -290,15 +294,20 @@ def cmd_grasp(args) -> int:
     for line in result_loops.summary_lines():
         log.info(line)
     from topo_drake.grasp import generate_grasp_hypotheses
+    from topo_drake.verify import command as verify_cmd
 
     result = generate_grasp_hypotheses(
         cloud.points, result_loops, mesh=cloud.mesh, hand=hand.name, approach=args.approach,
         controller=args.controller, seed=args.seed, workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(), meshcat=args.meshcat, verbose=args.verbose > 0,
+        verify=verify_cmd.options_from_args(args) if args.verify else None,
         **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}))
+    result.input_options = verify_cmd.input_options(args, result_loops, hand.name)
     say(args, f"{cloud.name}: {len(cloud.points)} points, edge limit {result_loops.epsilon:.4f} m, "
               f"b1 = {result_loops.betti[1]}, approach {args.approach}, controller {args.controller}")
     say(args, format_table(grasp_summary_rows(result)))
+    if args.verify:
+        say(args, format_table(verify_cmd.verification_rows(result.summary())))
     written = write_grasp_outputs(result, cloud.points, out_dir, figures=not args.no_figures)
     if args.json:
         written.append(write_json(args.json, result.to_dict()))

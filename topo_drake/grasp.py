@@ -88,6 +88,7 @@ class GraspHypothesis:
     windings: list = field(default_factory=list)
     autograsp: dict = field(default_factory=dict)
     seconds: float = 0.0
+    verification: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -95,7 +96,11 @@ class GraspHypothesis:
 
 @dataclass
 class GraspResult:
-    """All hypotheses of one object, with the loops they grasp around and the timings."""
+    """All hypotheses of one object, with the loops they grasp around and the timings.
+
+    input_options: what rebuilds the object (input, sampling options, edge limit, hand,
+    scenario; set by the CLI, read by ``topo-drake verify``), written to the JSON when set.
+    """
 
     loops: object
     hypotheses: list[GraspHypothesis]
@@ -104,6 +109,7 @@ class GraspResult:
     controller: str
     hand: str
     seconds: dict
+    input_options: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         """Counts of the paper's Fig. 7/9: starts generated/rejected, hypotheses, GLI shares."""
@@ -119,6 +125,10 @@ class GraspResult:
             out[f"gli>={t}"] = float(np.mean(g >= t)) if n else 0.0
         out["median_gli"] = float(np.median(g)) if n else float("nan")
         out["seconds"] = self.seconds.get("total", 0.0)
+        if any(h.verification for h in self.hypotheses):
+            from topo_drake.verify.summary import verification_summary
+
+            out.update(verification_summary(self.hypotheses))
         return out
 
     def to_dict(self) -> dict:
@@ -128,6 +138,8 @@ class GraspResult:
                      "rejected": [h.to_dict() for h in self.rejected],
                      "summary": self.summary()})
         data["seconds"] = {**data.get("seconds", {}), **{f"grasp_{k}": v for k, v in self.seconds.items()}}
+        if self.input_options:
+            data["input_options"] = dict(self.input_options)
         return data
 
 
@@ -231,7 +243,7 @@ _WORKER: dict = {}
 
 
 def _init_worker(object_mesh, decomposition, hand, controller, params, surface, loops_vertices, stop_rule,
-                 meshcat=False, verbose=False, scenario=None):
+                 meshcat=False, verbose=False, scenario=None, verify=None):
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.planning import configure_ompl_output
 
@@ -243,12 +255,22 @@ def _init_worker(object_mesh, decomposition, hand, controller, params, surface, 
     _WORKER["surface"] = surface
     _WORKER["loops"] = loops_vertices
     _WORKER["stop_rule"] = stop_rule
+    if verify is not None:  # the verifier's plant, built once per worker, next to the grasp diagram
+        from topo_drake.verify.verifier import init_worker
+
+        init_worker(object_mesh, decomposition, scenario, verify, scene=_WORKER["system"].scene)
+        _WORKER["verify"] = True
 
 
 def _run_item(item):
     k, i, target, approach, seed = item
-    return grasp_segment(_WORKER["system"], _WORKER["loops"][k], k, i, target, _WORKER["surface"], approach,
-                         _WORKER["stop_rule"], seed)
+    hyp = grasp_segment(_WORKER["system"], _WORKER["loops"][k], k, i, target, _WORKER["surface"], approach,
+                        _WORKER["stop_rule"], seed)
+    if hyp.accepted and _WORKER.get("verify"):
+        from topo_drake.verify.verifier import worker_verify
+
+        hyp.verification = worker_verify(hyp)
+    return hyp
 
 
 def default_workers() -> int:
@@ -306,7 +328,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
                               progress: bool = False, loops: list[int] | None = None,
                               max_segment_length: float = MAX_SEGMENT_LENGTH, stop_rule=None,
                               meshcat: bool = False, verbose: bool = False,
-                              scenario: str | None = None) -> GraspResult:
+                              scenario: str | None = None, verify=None) -> GraspResult:
     """Procedure 1 over every graspable loop and its segments.
 
     Args:
@@ -325,6 +347,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         verbose: let OMPL's log lines through.
         scenario: systems/ scenario (hand model, V-HACD, controller and planner settings);
             default: the hand's.
+        verify: ``topo_drake.verify.VerifyOptions``: also verify every hypothesis (escape
+            search, hold tests) in the same workers, into ``GraspHypothesis.verification``.
 
     Returns:
         GraspResult with accepted hypotheses and rejected starts, sorted by (loop, segment).
@@ -354,7 +378,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     items = work.items
     n_workers = 1 if meshcat else max(1, min(workers or default_workers(), len(items)))
     init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface, work.loop_vertices,
-            stop_rule, meshcat, verbose, scenario)
+            stop_rule, meshcat, verbose, scenario, verify)
     t0 = time.perf_counter()
     results = list(_map(items, init, n_workers, progress, meshcat))
     t_control = time.perf_counter() - t0
@@ -395,4 +419,8 @@ def _map(items, init, n_workers: int, progress: bool, meshcat: bool):
     finally:
         if bar:
             bar.close()
+        if _WORKER.get("verify"):
+            from topo_drake.verify.verifier import release_worker
+
+            release_worker()
         _WORKER.clear()

@@ -124,6 +124,11 @@ def init_worker(object_mesh, decomposition, scenario, options, scene=None) -> No
     _WORKER["verifier"] = Verifier(object_mesh, decomposition, scenario, options, scene=scene)
 
 
+def release_worker() -> None:
+    """Drop this process's Verifier."""
+    _WORKER.clear()
+
+
 def worker_verify(hyp) -> dict:
     """Verify one hypothesis with this process's Verifier."""
     return _WORKER["verifier"].verify(hyp)

@@ -1,0 +1,111 @@
+"""``topo-drake verify`` and ``grasp --verify``: one-line errors, a verified file end to end."""
+
+import json
+
+import pytest
+
+from topo_drake.cli import main
+from topo_drake.verify.summary import VERDICTS
+
+pytest.importorskip("pydrake")
+
+ERROR = "topo-drake: error:"
+OPEN_FAR = {
+    "loop": 0,
+    "segment": 0,
+    "accepted": True,
+    "max_gauss_linking": 0.0,
+    "pose": [0.0, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0],
+    "u": [0.0, 0.5, 0.5, 0.5],
+}
+
+
+def grasps_file(tmp_path, hypotheses, input_options=None, name="grasps.json"):
+    data = {"hand": "barrett", "hypotheses": hypotheses}
+    if input_options is not False:
+        data["input_options"] = input_options or {
+            "input": "torus",
+            "points": 500,
+            "noise": 0.0,
+            "seed": 0,
+            "view": None,
+            "scale": 1.0,
+            "epsilon": 0.03,
+            "hand": "barrett",
+            "scenario": "barrett",
+        }
+    path = tmp_path / name
+    path.write_text(json.dumps(data))
+    return path
+
+
+def one_line_error(capsys, argv, *needles):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(ERROR), err
+    for n in needles:
+        assert n in err, err
+    return err
+
+
+def test_missing_file(capsys, tmp_path):
+    one_line_error(capsys, ["verify", str(tmp_path / "nope.json")], "does not exist")
+
+
+def test_not_json(capsys, tmp_path):
+    path = tmp_path / "grasps.json"
+    path.write_text("not json {")
+    one_line_error(capsys, ["verify", str(path)], "is not a grasps file", "not JSON")
+
+
+def test_not_a_grasps_file(capsys, tmp_path):
+    path = tmp_path / "loops.json"
+    path.write_text(json.dumps({"loops": []}))
+    one_line_error(capsys, ["verify", str(path)], "is not a grasps file", "hypotheses")
+
+
+def test_hypothesis_without_pose(capsys, tmp_path):
+    path = grasps_file(tmp_path, [{"loop": 0, "segment": 0}])
+    one_line_error(capsys, ["verify", str(path)], "hypothesis 0 has no final pose")
+
+
+def test_no_hypotheses(capsys, tmp_path):
+    one_line_error(capsys, ["verify", str(grasps_file(tmp_path, []))], "no grasp hypotheses")
+
+
+def test_object_not_recorded(capsys, tmp_path):
+    path = grasps_file(tmp_path, [OPEN_FAR], input_options=False)
+    one_line_error(capsys, ["verify", str(path)], "does not record its object")
+
+
+def test_missing_object(capsys, tmp_path):
+    options = {"input": str(tmp_path / "gone.obj"), "epsilon": 0.03}
+    path = grasps_file(tmp_path, [OPEN_FAR], input_options=options)
+    one_line_error(capsys, ["verify", str(path)], "the object of", "is missing")
+
+
+def test_bad_budget(capsys, tmp_path):
+    with pytest.raises(SystemExit) as info:
+        main(["verify", str(grasps_file(tmp_path, [OPEN_FAR])), "--escape-budget", "-1"])
+    assert info.value.code == 2
+    assert "escape budget must be a positive" in capsys.readouterr().err
+
+
+def test_verify_writes_every_verdict(capsys, tmp_path):
+    """An open hand 30 cm above the torus: the torus escapes and falls (not held)."""
+    path = grasps_file(tmp_path, [OPEN_FAR, {**OPEN_FAR, "segment": 1, "max_gauss_linking": 1.0}])
+    out = tmp_path / "v.json"
+    assert main(["verify", str(path), "--json", str(out), "--workers", "1", "--escape-budget", "5"]) == 0
+    printed = capsys.readouterr().out
+    assert "caged" in printed and "cage-held" in printed and "AUC caged" in printed
+    data = json.loads(out.read_text())
+    for h in data["hypotheses"]:
+        v = h["verification"]
+        assert set(v["escape"]) >= {"found", "seconds", "path_length"}
+        assert set(v["hold"]) >= {"held", "firm", "max_displacement", "friction"}
+        assert set(v["cage_hold"]) >= {"held", "firm", "max_displacement", "friction"}
+        assert v["escape"]["found"] and not v["hold"]["held"] and not v["cage_hold"]["held"]
+        assert v["hold"]["friction"] == 0.5 and v["cage_hold"]["friction"] == 0.05
+    s = data["summary"]
+    assert s["verified"] == 2 and all(s[k] == 0.0 for k in VERDICTS)
+    assert all(s[f"auc_{k}"] is None for k in VERDICTS)  # one class only: undefined

@@ -1,10 +1,6 @@
-"""Escape search and hold test on constructed cases whose answers are known by construction.
-
-Hand frame = world frame (palm at the identity). The closed Barrett hand (every flexion at its
-140 degree limit) curls each finger down to the palm, so the space between the palm and the
-curled fingers is a tunnel along the palm x axis closed all round: a ring whose tube runs
-through that tunnel and around the outside of the hand is linked with the hand (caged).
-"""
+"""Escape search and hold test on constructed cases whose answers are known by construction
+(``topo_drake.verify.cases``: a ring threaded through the closed hand's finger tunnel, a block
+on the flat palm, a ball beside the open hand)."""
 
 import math
 
@@ -20,6 +16,7 @@ from pydrake.math import RigidTransform
 from topo_drake.errors import ParameterError
 from topo_drake.hands import get_hand
 from topo_drake.scene import HandScene
+from topo_drake.verify.cases import CLOSED, FLAT, ball_beside_palm, block_on_palm, ring_mesh, ring_pieces
 from topo_drake.verify.escape import (
     RESOLUTION,
     EscapeChecker,
@@ -31,44 +28,6 @@ from topo_drake.verify.hold import Phase, default_protocol, gravity_phases, run_
 from topo_drake.verify.plant import build_hold_plant
 from topo_drake.verify.settings import PhysicsSettings, finger_targets, object_inertia
 
-CLOSED = np.array([0.0, math.radians(140), math.radians(140), math.radians(140)])
-FLAT = np.zeros(4)  # fingers stretched out: a flat palm
-PALM_TOP = 0.086  # m, top of the palm's collision geometry (f3 knuckle box)
-
-
-RING = {"major": 0.07, "minor": 0.005, "bottom": 0.094}
-
-
-def ring_mesh(major=RING["major"], minor=RING["minor"], bottom=RING["bottom"]):
-    """A ring in the palm's x-z plane whose lowest tube section (centre at z = bottom) runs
-    through the closed hand's finger tunnel."""
-    ring = trimesh.creation.torus(major, minor, major_sections=64, minor_sections=16)
-    ring.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
-    ring.apply_translation([0, 0, bottom + major])
-    return ring
-
-
-def ring_pieces(major=RING["major"], minor=RING["minor"], bottom=RING["bottom"], n=32, m=12):
-    """The ring's convex pieces by construction: n tube segments, each the hull of two
-    m-gon cross-sections circumscribing the tube."""
-    out = []
-    s = 1.0 / np.cos(np.pi / m)
-    for k in range(n):
-        pts = []
-        for a in (2 * np.pi * k / n, 2 * np.pi * (k + 1) / n):
-            for b in np.linspace(0, 2 * np.pi, m, endpoint=False):
-                r = major / np.cos(np.pi / n) + minor * s * np.cos(b)
-                pts.append([r * np.cos(a), minor * s * np.sin(b), bottom + major + r * np.sin(a)])
-        out.append(np.array(pts))
-    return out
-
-
-class Pieces:
-    """The pieces of a convex decomposition, for objects whose pieces are known."""
-
-    def __init__(self, pieces):
-        self.pieces = pieces
-
 
 @pytest.fixture(scope="module")
 def hand_scene():
@@ -77,23 +36,19 @@ def hand_scene():
 
 @pytest.fixture(scope="module")
 def ring():
-    return ring_mesh(), Pieces(ring_pieces())
+    return ring_mesh(), ring_pieces()
 
 
 @pytest.fixture(scope="module")
 def block():
     """A 4 cm cube resting on the flat palm (0.1 mm above it)."""
-    mesh = trimesh.creation.box([0.04, 0.04, 0.04])
-    mesh.apply_translation([0, 0, PALM_TOP + 0.0201])
-    return mesh, Pieces([mesh.vertices])
+    return block_on_palm()
 
 
 @pytest.fixture(scope="module")
 def ball():
     """A 3 cm ball 1.5 cm beside the palm's rim."""
-    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
-    mesh.apply_translation([0, 0.09, 0.04])
-    return mesh, Pieces([mesh.vertices])
+    return ball_beside_palm()
 
 
 # ----------------------------------------------------------------------------- escape search
@@ -104,7 +59,7 @@ def test_ring_on_closed_hand_has_no_escape(hand_scene, ring):
     assert res.start_penetration == 0.0 and res.shrunk_by == 0.0
     assert not res.found and res.status == "no escape found"
     assert res.checks > 200  # it searched
-    assert res.seconds >= 1.9
+    assert res.cpu_seconds >= 1.9 and res.seconds >= res.cpu_seconds - 0.1
 
 
 def test_ring_escapes_the_open_hand_within_a_second(hand_scene, ring):

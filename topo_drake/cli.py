@@ -358,6 +358,9 @@ def add_experiment_parser(subparsers, parents=None):
         if action.dest == "approach":
             action.default = None
             action.help = "only this approach mode (default: objects every available mode, the others straight)"
+    from topo_drake.verify.command import add_verify_options
+
+    add_verify_options(p, flag=True)
     p.set_defaults(func=cmd_experiment)
     return p
 
@@ -377,7 +380,14 @@ def config_from_args(args):
         approaches=(args.approach,) if args.approach else None, segment_length=args.segment_length,
         epsilon=args.epsilon, exact=args.exact, min_diameter=args.min_diameter, points=args.points,
         noise=args.noise, figures=not args.no_figures,
-        progress=not getattr(args, "quiet", False) and sys.stderr.isatty())
+        progress=not getattr(args, "quiet", False) and sys.stderr.isatty(),
+        verify=_verify_options(args))
+
+
+def _verify_options(args):
+    from topo_drake.verify.command import options_from_args
+
+    return options_from_args(args) if getattr(args, "verify", False) else None
 
 
 def cmd_experiment(args) -> int:
@@ -391,7 +401,8 @@ def cmd_experiment(args) -> int:
     ensure_dir(args.out)
     names = EXPERIMENTS if args.name == "all" else (args.name,)
     quiet = getattr(args, "quiet", False)
-    command = "topo-drake experiment " + args.name + (" --quick" if args.quick else "")
+    command = "topo-drake experiment " + args.name + (" --quick" if args.quick else "") \
+        + (" --verify" if getattr(args, "verify", False) else "")
     for name in names:
         exp = run_experiment(name, config)
         written = write_experiment(exp, args.out, command=command)

@@ -105,6 +105,7 @@ class ExperimentConfig:
     noise: float | None = None
     figures: bool = True
     progress: bool = False
+    verify: object = None  # topo_drake.verify.VerifyOptions: verify every hypothesis (off: None)
 
     def __post_init__(self):
         if self.workers is None and self.quick:
@@ -139,6 +140,7 @@ class ExperimentConfig:
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d["verify"] = self.verify.to_dict() if self.verify is not None else None
         d["segment_length"] = self.segment()
         rule = self.stop_rule()
         d["stop_rule"] = asdict(rule) if rule is not None else "default (paper: 200-iteration window)"
@@ -181,6 +183,7 @@ class RunRecord:
     accepted_straight: int | None = None
     seconds: float = 0.0
     note: str = ""
+    verification: dict = field(default_factory=dict)
     result: object = field(default=None, repr=False)
     loops_result: object = field(default=None, repr=False)
     points: object = field(default=None, repr=False)
@@ -273,7 +276,8 @@ def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, a
         result = generate_grasp_hypotheses(
             points, loops_result, mesh=mesh, hand=config.hand, approach=approach,
             controller=config.controller, seed=config.seed, workers=config.workers,
-            progress=config.progress, max_segment_length=config.segment(), stop_rule=config.stop_rule())
+            progress=config.progress, max_segment_length=config.segment(), stop_rule=config.stop_rule(),
+            verify=config.verify)
     except NoLoopsError as exc:
         rec.note = str(exc)
         rec.seconds = time.perf_counter() - t0
@@ -283,6 +287,9 @@ def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, a
     rec.start_poses, rec.rejected, rec.hypotheses = s["start_poses"], s["rejected"], s["hypotheses"]
     rec.max_gli = [float(h.max_gauss_linking) for h in result.hypotheses]
     rec.accepted_straight = s.get("accepted_straight")
+    if "verified" in s:  # verification shares and GLI AUCs (topo_drake.verify.summary)
+        rec.verification = {k: s[k] for k in ("verified", "caged", "held", "cage_held", "auc_caged",
+                                              "auc_held", "auc_cage_held")}
     reasons: dict = {}
     for h in result.rejected:
         key = re.sub(r"[-+]?\d+\.\d+", "#", h.reason)
@@ -301,7 +308,17 @@ def _pct(x: float) -> str:
 def _grasp_columns(r: RunRecord) -> dict:
     return {"start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
             "GLI>=0.75": _pct(r.gli_share(0.75)), "GLI>=1.0": _pct(r.gli_share(1.0)),
-            "median GLI": r.median_gli(), "time (s)": round(r.seconds, 1)}
+            "median GLI": r.median_gli(), **_verify_columns(r), "time (s)": round(r.seconds, 1)}
+
+
+def _verify_columns(r: RunRecord) -> dict:
+    """caged / held / cage-held shares and the AUC of GLI for each (empty when not verified)."""
+    if not r.verification:
+        return {}
+    from topo_drake.verify.summary import summary_row
+
+    row = summary_row(r.verification)
+    return {k: row[k] for k in ("caged", "held", "cage-held", "AUC caged", "AUC held", "AUC cage-held")}
 
 
 # ----------------------------------------------------------------------------- experiments
@@ -430,7 +447,7 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
                      "inner diam. (mm)": ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-",
                      "start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
                      "GLI>=1.0": r.gli_count(1.0), "GLI>=0.75": r.gli_count(0.75), "median GLI": r.median_gli(),
-                     "time (s)": round(r.seconds, 1)})
+                     **_verify_columns(r), "time (s)": round(r.seconds, 1)})
     p = PAPER["real-mug"]
     notes = [f"paper: {p['points']} points, scaled by {p['scale']}, {p['loops']} loop, {p['hypotheses']} grasps, "
              f"{p['gli>=1.0']} of them with GLI >= 1.0.",
@@ -527,6 +544,12 @@ def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
         written.append(save_figure(fig.plot_gli_boxplot({lab: r.max_gli for lab, r in zip(labels, exp.runs)},
                                                         title=f"max GLI per hypothesis ({bottom})"),
                                    out_dir / "gli_boxplot.png"))
+    verified = [h for r in exp.runs if r.result is not None and r.verification for h in r.result.hypotheses]
+    if verified:  # how well GLI predicts the verdicts, all runs of the experiment pooled
+        from topo_drake.verify.figures import plot_gli_verdicts
+
+        written.append(save_figure(plot_gli_verdicts(verified, title=f"{exp.title}: GLI against the verdicts"),
+                                   out_dir / "gli_verdicts.png"))
     return written
 
 

@@ -258,7 +258,7 @@ def _init_worker(object_mesh, decomposition, hand, controller, params, surface, 
     if verify is not None:  # the verifier's plant, built once per worker, next to the grasp diagram
         from topo_drake.verify.verifier import init_worker
 
-        init_worker(object_mesh, decomposition, scenario, verify, scene=_WORKER["system"].scene)
+        init_worker(object_mesh, decomposition, scenario, verify)
         _WORKER["verify"] = True
 
 

@@ -44,7 +44,7 @@ def add_verify_options(p: argparse.ArgumentParser, flag: bool = False) -> None:
         type=_budget,
         default=DEFAULT_BUDGET,
         metavar="S",
-        help=f"seconds of escape search per hypothesis (default {DEFAULT_BUDGET:g})",
+        help=f"CPU seconds of escape search per hypothesis (default {DEFAULT_BUDGET:g})",
     )
     g.add_argument(
         "--escape-planner",

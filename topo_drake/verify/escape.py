@@ -6,7 +6,8 @@ auto-grasp); the object moves freely in SE(3); an OMPL planner (RRTConnect by de
 as an option) searches object poses, each checked by Drake (``QueryObject.HasCollisions``)
 between the object's convex pieces and the hand's collision primitives. The search succeeds
 (``found``: the object escaped) when the centroid reaches 0.5 m from where it started; it
-gives up after the time budget (``no escape found``).
+gives up after the time budget (``no escape found``). The budget counts this process's CPU
+time (``time.process_time``), so other jobs on a busy machine do not shorten the search.
 
 Motion-validity resolution: OMPL's SE(3) distance here is |dx| + 2 r_obj d_SO3 (d_SO3 is the
 half rotation angle, r_obj the object's radius about its centroid), which bounds how far any
@@ -264,7 +265,8 @@ def search_escape(
         hand_shapes: [(shape, X_WG)] of the hand (``hand_shapes_at``), object frame W.
         pieces: the object's convex pieces, list of (n_i,3) vertex arrays in W (m).
         centroid: (3,) the object's centroid in W (m).
-        budget: planning time limit (s). seed: OMPL's seed. planner: "rrtconnect" or "bitstar".
+        budget: planning limit in CPU seconds of this process. seed: OMPL's seed.
+        planner: "rrtconnect" or "bitstar".
         resolution: largest motion of any object point between two checks (m).
     """
     import ompl.base as ob
@@ -335,8 +337,8 @@ def search_escape(
         algo = og.RRTConnect(si)
     algo.setProblemDefinition(pdef)
     algo.setup()
-    deadline = t0 + budget
-    algo.solve(ob.PlannerTerminationCondition(lambda: time.perf_counter() >= deadline))
+    deadline = cpu0 + budget
+    algo.solve(ob.PlannerTerminationCondition(lambda: time.process_time() >= deadline))
     if not pdef.hasExactSolution():
         algo.clear()
         return result(False, "no escape found")

@@ -15,24 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topo_drake.verify.settings import MassProperties, PhysicsSettings, object_inertia
+from topo_drake.verify.settings import MassProperties, PhysicsSettings, contact_properties, object_inertia
 
 log = logging.getLogger(__name__)
-
-
-def _proximity(friction: float, settings: PhysicsSettings):
-    from pydrake.geometry import AddContactMaterial, ProximityProperties
-    from pydrake.multibody.plant import CoulombFriction
-
-    props = ProximityProperties()
-    AddContactMaterial(
-        dissipation=None,
-        point_stiffness=settings.point_stiffness,
-        friction=CoulombFriction(friction, friction),
-        properties=props,
-    )
-    props.AddProperty("material", "relaxation_time", settings.dissipation)
-    return props
 
 
 @dataclass
@@ -69,7 +54,7 @@ class HoldScene:
         from pydrake.geometry import RoleAssign
 
         sg_ctx = self.scene_graph.GetMyMutableContextFromRoot(self.context)
-        props = _proximity(friction, self.settings)
+        props = contact_properties(friction, self.settings)
         src = self.plant.get_source_id()
         for gid in self.hand_geometry + self.object_geometry:
             self.scene_graph.AssignRole(sg_ctx, src, gid, props, RoleAssign.kReplace)
@@ -133,7 +118,7 @@ def build_hold_plant(
     obj_instance = plant.AddModelInstance("object")
     M = SpatialInertia.MakeFromCentralInertia(mass.mass, np.zeros(3), RotationalInertia(*_inertia_args(mass)))
     body = plant.AddRigidBody("object", obj_instance, M)
-    props = _proximity(s.friction, s)
+    props = contact_properties(s.friction, s)
     object_geometry = []
     for i, piece in enumerate(pieces):
         local = np.ascontiguousarray((np.asarray(piece, float) - mass.com).T)
@@ -155,6 +140,12 @@ def build_hold_plant(
             body, RigidTransform(), Mesh(mem), "object_visual", np.array([0.8, 0.6, 0.3, 1.0])
         )
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    # No joint-limit constraints: in SAP they triple the cost of a step (0.3 against 0.09 ms
+    # for the hand alone), and the PD set-points are clipped to the limits, so the fingers are
+    # held at or inside them by the PD stiffness (a load of 0.3 N m moves a finger 0.015 rad).
+    for name in hand.joint_names:
+        joint = plant.GetJointByName(name, hand_instance)
+        joint.set_position_limits([-np.inf], [np.inf])
     # every hand joint PD-held (the joint's actuator, effort-limited by the model)
     for name in hand.joint_names:
         joint = plant.GetJointByName(name, hand_instance)

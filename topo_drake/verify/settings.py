@@ -154,3 +154,22 @@ def finger_targets(hand, u, settings: PhysicsSettings | None = None) -> np.ndarr
     for k, sign in zip(hand.closing_u, signs):
         uu[k] += sign * (s.squeeze_length if units[k] == "m" else s.squeeze)
     return np.clip(hand.coupling @ uu, hand.joint_lower, hand.joint_upper)
+
+
+def contact_properties(friction: float, settings: PhysicsSettings | None = None):
+    """Drake ProximityProperties of a hand or object geometry: point stiffness, SAP relaxation
+    time and Coulomb friction (static = dynamic = ``friction``; give both sides the same value
+    and Drake's combination 2ab/(a+b) is that value)."""
+    from pydrake.geometry import AddContactMaterial, ProximityProperties
+    from pydrake.multibody.plant import CoulombFriction
+
+    s = settings or PhysicsSettings()
+    props = ProximityProperties()
+    AddContactMaterial(
+        dissipation=None,
+        point_stiffness=s.point_stiffness,
+        friction=CoulombFriction(friction, friction),
+        properties=props,
+    )
+    props.AddProperty("material", "relaxation_time", s.dissipation)
+    return props

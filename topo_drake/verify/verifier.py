@@ -63,8 +63,8 @@ class Verifier:
         decomposition: its ConvexDecomposition (the grasps' collision pieces).
         scenario: scenario name or path (the hand).
         options: VerifyOptions.
-        scene: an existing ``HandScene`` of the same hand (e.g. a grasp worker's) for the
-            hand's collision primitives; default: a new hand-only scene.
+        scene: a hand-only ``HandScene`` of the same hand (its own contexts) for the hand's
+            collision primitives; default: a new one.
         meshcat: record the hold test into this Meshcat (HTML replay).
     """
 

@@ -63,8 +63,12 @@ def options_from_args(args, seed: int | None = None):
     return VerifyOptions(escape_budget=args.escape_budget, planner=args.escape_planner, seed=seed)
 
 
-def input_options(args, loops_result, hand: str, scenario: str = "barrett") -> dict:
-    """What ``verify`` needs to rebuild the object of a ``grasp`` run (into grasps.json)."""
+def input_options(args, loops_result, hand: str, scenario: str | None = None) -> dict:
+    """What ``verify`` needs to rebuild the object of a ``grasp`` run (into grasps.json);
+    scenario None: the hand's own."""
+    from topo_drake.scene import scenario_for
+
+    scenario = str(scenario_for(hand, scenario))
     return {
         "input": str(args.input),
         "points": args.points,
@@ -153,7 +157,7 @@ def load_object(data: dict, grasps_path="grasps file"):
     """(collision mesh, convex decomposition, scenario) of a grasps file's object."""
     from topo_drake.collision import convex_decomposition
     from topo_drake.io import load_points, parse_view
-    from topo_drake.scene import load_scenario
+    from topo_drake.scene import load_scenario, scenario_for
     from topo_drake.topology import filtered_delaunay
 
     o = data["input_options"]
@@ -169,7 +173,7 @@ def load_object(data: dict, grasps_path="grasps file"):
         )
     except InputError as exc:
         raise InputError(f"the object of {grasps_path} is missing: {exc}") from None
-    scenario = o.get("scenario") or "barrett"
+    scenario = o.get("scenario") or scenario_for(o.get("hand") or "barrett")
     mesh = cloud.mesh
     if mesh is None:
         mesh = filtered_delaunay(cloud.points, float(o["epsilon"])).boundary_surface()

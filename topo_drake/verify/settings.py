@@ -68,8 +68,15 @@ class PhysicsSettings:
     def __post_init__(self):
         if not (0 < self.time_step <= 1e-3):
             raise ParameterError(f"time step must be in (0, 1 ms], got {self.time_step}")
-        for name in ("point_stiffness", "dissipation", "kp", "kp_prismatic", "density", "fallback_mass",
-                     "force_period"):
+        for name in (
+            "point_stiffness",
+            "dissipation",
+            "kp",
+            "kp_prismatic",
+            "density",
+            "fallback_mass",
+            "force_period",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be positive, got {v}")

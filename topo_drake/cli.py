@@ -21,10 +21,10 @@ EXIT_USAGE = 2
 
 
 class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose usage errors are one line and exit 2."""
+    """ArgumentParser whose usage errors are one line ``topo-drake: error: ...`` and exit 2."""
 
-    def error(self, message):  # noqa: D401 - argparse API
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"topo-drake: error: {message} (see {self.prog} --help)\n")
 
 
 def _epsilon(text: str):
@@ -49,6 +49,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'")
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"the seed must be a whole number from 0 to 2^63 - 1, got {value}")
+    return value
+
+
 def _float(text: str) -> float:
     try:
         return float(text)
@@ -60,7 +70,8 @@ def _verbosity_parent(top_level: bool) -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     default = 0 if top_level else argparse.SUPPRESS
     parent.add_argument("-v", "--verbose", action="count", default=default,
-                        help="more output (OMPL and Drake log lines, debug messages)")
+                        help="more output: the pipeline's steps, each approach, Drake's log lines and "
+                             "OMPL's when it plans (-vv: debug messages)")
     parent.add_argument("-q", "--quiet", action="store_true", default=False if top_level else argparse.SUPPRESS,
                         help="only errors and the requested files")
     return parent
@@ -75,7 +86,9 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
                    help="surface samples for a mesh (default 2100); for a cloud, keep a random subset of this size")
     g.add_argument("--noise", type=_float, default=None,
                    help="Gaussian noise sigma in metres (default 0.003 for a mesh, 0 for a cloud)")
-    g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    g.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (default 0)")
+    g.add_argument("--no-downsample", action="store_true",
+                   help="keep clouds above 200,000 points whole (default: a voxel grid reduces them)")
     g.add_argument("--view", default=None, metavar="X,Y,Z",
                    help="keep only the points visible from this camera position (metres)")
     g.add_argument("--scale", type=_float, default=1.0,
@@ -189,19 +202,24 @@ def cmd_objects(args) -> int:
 
 
 def load_input(args):
-    """Turn INPUT and the input options into a validated PointCloud; print its notes."""
-    from topo_drake.io import load_points, parse_view
+    """Turn INPUT and the input options into a validated PointCloud; print its notes (stdout:
+    standard error carries only the error line)."""
+    from topo_drake.io import HAND_MIN_LOOP, load_points, parse_view
 
     view = parse_view(args.view) if args.view is not None else None
+    min_loop = args.min_diameter if getattr(args, "min_diameter", None) else HAND_MIN_LOOP
     cloud = load_points(args.input, points=args.points, noise=args.noise, seed=args.seed,
-                        view=view, scale=args.scale)
+                        view=view, scale=args.scale, downsample=not getattr(args, "no_downsample", False),
+                        min_loop_diameter=min_loop)
     for note in cloud.notes:
-        log.warning("note: %s", note)
+        say(args, f"note: {note}")
     return cloud
 
 
-def find_input_loops(args, cloud, min_diameter=None):
-    """Run the topology stage on a loaded cloud with the loops options."""
+def find_input_loops(args, cloud, min_diameter=None, max_diameter=None):
+    """Run the topology stage on a loaded cloud with the loops options; loops wider than the
+    hand can span (``max_diameter``, m; default the hand's) are marked not graspable."""
+    from topo_drake.hand_limits import loop_diameter_limits, reject_wide_loops
     from topo_drake.topology import find_loops
 
     kwargs = {}
@@ -211,37 +229,64 @@ def find_input_loops(args, cloud, min_diameter=None):
         kwargs["hand_min_diameter"] = min_diameter
     if args.min_diameter is not None and not args.min_diameter >= 0:
         raise ParameterError(f"--min-diameter must be >= 0 metres, got {args.min_diameter}")
-    return find_loops(cloud.points, epsilon=args.epsilon, exact=args.exact,
-                      check_exact=args.check_exact, seed=args.seed, **kwargs)
+    from topo_drake import memory
+
+    n = len(cloud.points)
+    memory.require(n * memory.TOPOLOGY_BYTES_PER_POINT, f"the loops of {n} points")
+    result = find_loops(cloud.points, epsilon=args.epsilon, exact=args.exact,
+                        check_exact=args.check_exact, seed=args.seed, **kwargs)
+    if max_diameter is None:
+        max_diameter = loop_diameter_limits(getattr(args, "hand", "barrett"))[1]
+    reject_wide_loops(result.loops, max_diameter)
+    return result
+
+
+def output_transaction(args):
+    """An OutputTransaction that protects what the run reads: the input file, the package data
+    and the V-HACD cache."""
+    from importlib import resources
+    from pathlib import Path
+
+    from topo_drake.collision import cache_dir
+    from topo_drake.outputs import OutputTransaction
+
+    path = Path(str(args.input))
+    inputs = [path] if path.exists() and (path.suffix or path.parent != Path(".")) else []
+    return OutputTransaction(inputs=inputs, reads=[Path(str(resources.files("topo_drake"))), cache_dir()])
 
 
 def cmd_loops(args) -> int:
-    from topo_drake.report import check_writable, write_json
+    from topo_drake import interrupts
+    from topo_drake.provenance import provenance
+    from topo_drake.report import write_json
 
-    outputs = [(args.json, "JSON"), (args.plot, "plot"), (args.plot_persistence, "persistence plot")]
-    for path, what in outputs:
-        if path:
-            check_writable(path, what)
-    t0 = time.perf_counter()
-    cloud = load_input(args)
-    result = find_input_loops(args, cloud)
-    for line in result.summary_lines():
-        say(args, line)
-    if not result.loops:
-        say(args, "no loops found: the complex has no 1-dimensional holes at this edge limit")
-    if args.json:
-        data = result.to_dict()
-        data["input"] = cloud.name
-        write_json(args.json, data)
-        log.info("wrote %s", args.json)
-    if args.plot or args.plot_persistence:
-        from topo_drake.report import save_figure
-        from topo_drake.topology import plot
+    with output_transaction(args) as tx:
+        staged = {key: tx.add_file(path, what) for key, path, what in (
+            ("json", args.json, "JSON"), ("plot", args.plot, "plot"),
+            ("persistence", args.plot_persistence, "persistence plot")) if path}
+        t0 = time.perf_counter()
+        cloud = load_input(args)
+        result = find_input_loops(args, cloud)
+        for line in result.summary_lines():
+            say(args, line)
+        if not result.loops:
+            say(args, "no loops found: the complex has no 1-dimensional holes at this edge limit")
+        if args.json:
+            data = result.to_dict()
+            data["input"] = cloud.name
+            data["provenance"] = provenance(args, cloud)
+            write_json(staged["json"], data)
+        if args.plot or args.plot_persistence:
+            from topo_drake.report import save_figure
+            from topo_drake.topology import plot
 
-        for path, draw in ((args.plot, plot.plot_loops), (args.plot_persistence, plot.plot_persistence)):
-            if path:
-                save_figure(draw(result), path, dpi=110)
-                log.info("wrote %s", path)
+            for key, draw in (("plot", plot.plot_loops), ("persistence", plot.plot_persistence)):
+                if key in staged:
+                    save_figure(draw(result), staged[key], dpi=110)
+        interrupts.check()
+        tx.commit()
+    for target, _ in tx.files:
+        log.info("wrote %s", target)
     log.info("done in %.2f s", time.perf_counter() - t0)
     return 0
 
@@ -258,14 +303,19 @@ def grasp_summary_rows(result) -> list[dict]:
              "median GLI": s["median_gli"], "time (s)": s["seconds"]}]
 
 
-def write_grasp_outputs(result, points, out_dir, figures: bool = True) -> list:
-    """grasps.json and the figures (start poses, final grasps, GLI box plot) into out_dir."""
+def write_grasp_outputs(result, points, out_dir, figures: bool = True,
+                        provenance: dict | None = None) -> list:
+    """grasps.json (with ``provenance`` when given) and the figures (start poses, final grasps,
+    GLI box plot) into out_dir."""
     from topo_drake import figures as fig
     from topo_drake.report import save_figure, write_json
 
-    written = [write_json(out_dir / "grasps.json", result.to_dict())]
+    data = result.to_dict()
+    if provenance is not None:
+        data["provenance"] = provenance
+    written = [write_json(out_dir / "grasps.json", data)]
     if figures:
-        name = lambda f: out_dir / f  # noqa: E731
+        name = lambda f: out_dir / f
         written.append(save_figure(fig.plot_start_poses(result, points), name("start_poses.png")))
         written.append(save_figure(fig.plot_grasps(result, points), name("grasps.png")))
         written.append(save_figure(fig.plot_grasps(result, points, min_gli=0.75), name("grasps_gli075.png")))
@@ -275,27 +325,35 @@ def write_grasp_outputs(result, points, out_dir, figures: bool = True) -> list:
 
 
 def cmd_grasp(args) -> int:
+    with output_transaction(args) as tx:
+        return _grasp(args, tx)
+
+
+def _grasp(args, tx) -> int:
     from pathlib import Path
 
-    from topo_drake.report import check_writable, ensure_dir, format_table, write_json
+    from topo_drake import interrupts
+    from topo_drake.provenance import provenance
+    from topo_drake.report import format_table, write_json
 
     out_dir = Path(args.out) if args.out else Path("results") / "grasp" / Path(str(args.input)).stem
-    ensure_dir(out_dir)
-    if args.json:
-        check_writable(args.json, "JSON")
-    if args.html:
-        check_writable(args.html, "HTML replay")
-    t0 = time.perf_counter()
     from topo_drake.hands import get_hand
 
     hand = get_hand(args.hand)
+    json_path = tx.add_file(args.json, "JSON") if args.json else None
+    html_path = tx.add_file(args.html, "HTML replay") if args.html else None
+    staged = tx.add_folder(out_dir)
+    t0 = time.perf_counter()
     cloud = load_input(args)
     result_loops = find_input_loops(args, cloud, min_diameter=hand.min_loop_diameter)
     for line in result_loops.summary_lines():
         log.info(line)
+    from topo_drake import status
     from topo_drake.grasp import generate_grasp_hypotheses
     from topo_drake.verify import command as verify_cmd
 
+    status.say(f"grasping around {len(result_loops.graspable_loops)} loop(s) with {args.workers or 'all'} "
+               f"worker(s)")
     result = generate_grasp_hypotheses(
         cloud.points, result_loops, mesh=cloud.mesh, hand=hand.name, approach=args.approach,
         controller=args.controller, seed=args.seed, workers=args.workers,
@@ -308,16 +366,28 @@ def cmd_grasp(args) -> int:
     say(args, format_table(grasp_summary_rows(result)))
     if args.verify:
         say(args, format_table(verify_cmd.verification_rows(result.summary())))
-    written = write_grasp_outputs(result, cloud.points, out_dir, figures=not args.no_figures)
+    if args.verbose:
+        for line in approach_lines(result):
+            log.info(line)
+    record = provenance(args, cloud, scenario=result.input_options.get("scenario"))
+    written = write_grasp_outputs(result, cloud.points, staged, figures=not args.no_figures,
+                                  provenance=record)
+    written = [out_dir / Path(p).name for p in written]
     if args.json:
-        written.append(write_json(args.json, result.to_dict()))
+        data = result.to_dict()
+        data["provenance"] = record
+        write_json(json_path, data)
+        written.append(Path(args.json))
     if args.html:
         from topo_drake.replay import replay_best_hypothesis
 
         configure_logging(args.verbose, args.quiet)  # again, now that pydrake's logger exists
 
         collision_mesh = cloud.mesh if cloud.mesh is not None else result_loops.complex.boundary_surface()
-        written.append(replay_best_hypothesis(result, collision_mesh, args.html, points=cloud.points))
+        replay_best_hypothesis(result, collision_mesh, html_path, points=cloud.points)
+        written.append(Path(args.html))
+    interrupts.check()
+    tx.commit()
     say(args, "wrote " + ", ".join(str(p) for p in written))
     if args.meshcat and sys.stdin.isatty():
         input("Meshcat shows the last grasp; press Enter to exit. ")
@@ -351,7 +421,7 @@ def add_experiment_parser(subparsers, parents=None):
     g.add_argument("--points", type=_positive_int, default=None,
                    help="override the paper's point count (real-mug: visible points)")
     g.add_argument("--noise", type=_float, default=None, help="override the paper's noise sigma (m)")
-    g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    g.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (default 0)")
     add_loops_arguments(p)
     add_grasp_arguments(p)
     for action in p._actions:  # experiments choose their approach modes unless told
@@ -415,21 +485,66 @@ def cmd_experiment(args) -> int:
     return 0
 
 
+def approach_lines(result) -> list[str]:
+    """One line per start pose: how the hand reached (or failed to reach) its pre-grasp pose."""
+    lines = []
+    for h in sorted(result.hypotheses + result.rejected, key=lambda h: (h.loop, h.segment)):
+        path = getattr(h, "approach_path", None) or []
+        how = f"{len(path)} waypoints" if path else "no path"
+        lines.append(f"approach loop {h.loop} segment {h.segment}: start {getattr(h, 'start_kind', '?')}, "
+                     f"{how}, straight line {'free' if h.straight_line_accepted else 'blocked'}, "
+                     f"{'accepted' if h.accepted else 'rejected: ' + str(getattr(h, 'reason', ''))}")
+    return lines
+
+
+def _interrupted(signum: int) -> None:
+    from topo_drake.interrupts import signal_name
+
+    print(f"topo-drake: interrupted ({signal_name(signum)}); no output written", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``topo-drake``; returns the exit status."""
+    """Entry point of ``topo-drake``; returns the exit status.
+
+    Errors a user can cause print one line ``topo-drake: error: ...`` and return 2; SIGINT and
+    SIGTERM return 130 and 143 after the run's staged outputs are removed."""
+    import threading
+    import warnings
+
+    from topo_drake import interrupts
+
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(args.verbose, args.quiet)
+    logging.captureWarnings(True)  # Python warnings become log records: shown with -v only
+    logging.getLogger("py.warnings").setLevel(logging.INFO if args.verbose else logging.ERROR)
+    warnings.simplefilter("default")
+    if threading.current_thread() is threading.main_thread():
+        interrupts.install()
+    from topo_drake import status
+
+    status.enable(None if args.quiet else lambda text: print(text, flush=True))
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
     except TopoDrakeError as exc:
-        print(f"topo-drake: error: {exc}", file=sys.stderr)
+        code = EXIT_USAGE
+        if interrupts.received() is None:
+            print(f"topo-drake: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", interrupts.received() or 2)
+        _interrupted(signum)
+        return interrupts.exit_status(signum)
+    except MemoryError:
+        print("topo-drake: error: out of memory; use fewer --points or keep the default downsampling",
+              file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("topo-drake: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:
         return 0
+    signum = interrupts.received()
+    if signum is not None:  # an interrupt swallowed inside a C extension still ends the run
+        _interrupted(signum)
+        return interrupts.exit_status(signum)
+    return code
 
 
 if __name__ == "__main__":

@@ -120,6 +120,9 @@ def convex_decomposition(mesh, params: dict | None = None, cache: bool = True) -
             pass  # unreadable cache entry: recompute and overwrite
     from vhacdx import compute_vhacd
 
+    from topo_drake import status
+
+    status.say(f"convex decomposition of the object (V-HACD, {len(f)} faces; once, then cached)")
     t0 = time.perf_counter()
     # vhacdx takes VTK-style polygons: a flat [3, a, b, c, 3, ...] array (an (F,3) array is misread).
     polys = np.column_stack((np.full(len(f), 3, dtype=np.int64), f)).ravel().astype(np.uint32)

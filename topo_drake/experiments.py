@@ -271,6 +271,10 @@ def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, a
     rec = RunRecord(label=label, object=name, scale=float(scale), approach=approach, n_points=len(points),
                     epsilon=float(loops_result.epsilon), betti=[int(b) for b in loops_result.betti],
                     loops=_loops_summary(loops_result), loops_result=loops_result, points=points)
+    from topo_drake import status
+
+    status.say(f"{label}: {len(points)} points, {len(loops_result.graspable_loops)} graspable loop(s), "
+               f"approach {approach}")
     t0 = time.perf_counter()
     try:
         result = generate_grasp_hypotheses(

@@ -11,8 +11,16 @@ Readers, by file extension:
 A mesh becomes points by uniform surface sampling (paper Sec. IV): ``points`` samples
 (default 2100) with zero-mean Gaussian noise of standard deviation ``noise`` metres (default
 0.003) from ``seed`` (default 0). ``view`` keeps only the points visible from a camera
-position (open3d's hidden point removal, before the noise is added) to mimic one depth view; ``scale`` scales the input
-about the origin (the paper scales its real mug by 2.5).
+position (open3d's hidden point removal, before the noise is added) to mimic one depth view;
+``scale`` scales the input about the origin (the paper scales its real mug by 2.5).
+
+Files are checked against their own headers first (``topo_drake.formats``: truncated data,
+header counts that disagree with the data, a mesh without faces, unreadable text). A mesh
+that is not watertight is accepted with a note (sampling its surface is still meaningful).
+Clouds above ``downsample.DOWNSAMPLE_ABOVE`` points are reduced by a voxel grid unless
+``downsample=False``, and ``topo_drake.memory`` refuses sizes the machine cannot hold before
+they are allocated. Units: a bounding box above 5 m is an error with the centimetre or
+millimetre hint; above 1.5 m it is a note with the centimetre hint.
 """
 
 from __future__ import annotations
@@ -23,7 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
+from topo_drake import memory, status
+from topo_drake.downsample import DOWNSAMPLE_ABOVE, voxel_downsample, voxel_spacing
 from topo_drake.errors import InputError, ParameterError, PointCloudError
+from topo_drake.formats import check_file
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +42,13 @@ DEFAULT_POINTS = 2100
 DEFAULT_NOISE = 0.003  # m, Gaussian sigma (paper Sec. IV)
 MIN_POINTS = 10
 MAX_NONFINITE_FRACTION = 0.01
-MAX_DIAGONAL = 5.0  # m; a larger bounding box is almost surely in millimetres
+MAX_DIAGONAL = 5.0  # m; a larger bounding box is almost surely in centimetres or millimetres
+MAX_COORDINATE = 1e6  # m; larger coordinates are corrupt data, not units
+MM_DIAGONAL = 60.0  # m; above this a hand-sized object is in millimetres rather than centimetres
+LARGE_DIAGONAL = 1.5  # m; above this the object is larger than a hand grasps (centimetre hint)
+MAX_NOISE = 0.05  # m; a larger sigma is almost surely in millimetres
+HAND_MIN_LOOP = 0.03  # m; default smallest graspable inner diameter for the voxel spacing
+SAMPLE_CHUNK = 1_000_000  # surface samples drawn at a time (bounds the temporaries)
 FLATNESS_TOLERANCE = 1e-3  # relative singular value below which the cloud is degenerate
 DUPLICATE_TOLERANCE = 1e-9  # m; points closer than this (on a grid) are merged
 
@@ -65,6 +82,8 @@ def load_points(
     seed: int = 0,
     view: tuple[float, float, float] | np.ndarray | None = None,
     scale: float = 1.0,
+    downsample: bool = True,
+    min_loop_diameter: float = HAND_MIN_LOOP,
     **object_params,
 ) -> PointCloud:
     """Load a file or built-in object as a validated point cloud.
@@ -78,41 +97,73 @@ def load_points(
         seed: seed of every random choice (sampling, noise, subsets).
         view: camera position (3,) in metres; keep only the points visible from it.
         scale: uniform scale factor applied first (about the origin).
+        downsample: reduce clouds above DOWNSAMPLE_ABOVE points with a voxel grid (else keep
+            them, if memory allows).
+        min_loop_diameter: the hand's smallest graspable inner diameter (m), for the voxel edge.
         **object_params: parameters of a built-in object (for example ``scale`` of the cup is
             passed as ``object_scale``).
 
     Returns:
         PointCloud with points (N, 3) in metres.
     """
-    _check_parameters(points, noise, scale, view)
+    _check_parameters(points, noise, scale, view, seed)
     rng = np.random.default_rng(seed)
     name = str(source)
-    mesh, cloud = _read_source(source, object_params)
+    if points is not None:
+        _require_memory(points, downsample, f"--points {points}")
+    mesh, cloud, notes = _read_source(source, object_params)
     if mesh is not None:
         mesh = mesh.copy()
         mesh.apply_scale(scale)
         n = DEFAULT_POINTS if points is None else points
         sigma = DEFAULT_NOISE if noise is None else noise
+        if n > DOWNSAMPLE_ABOVE:
+            status.say(f"sampling {n} points on the surface")
         xyz = sample_surface(mesh, n, rng)
     else:
+        _require_memory(len(cloud), downsample, f"the {len(cloud)} points of {name}")
         xyz = np.asarray(cloud, dtype=np.float64) * scale
         sigma = 0.0 if noise is None else noise
         if points is not None and len(xyz) > points:
             xyz = xyz[np.sort(rng.choice(len(xyz), size=points, replace=False))]
-    xyz, notes = drop_nonfinite(xyz)
+    xyz, more = drop_nonfinite(xyz, name)
+    notes += more
     if view is not None:  # what the camera sees of the surface, then the sensor's noise
         xyz = visible_points(xyz, np.asarray(view, dtype=np.float64))
     if sigma > 0:
-        xyz = xyz + rng.normal(0.0, sigma, size=xyz.shape)
+        xyz += rng.normal(0.0, sigma, size=xyz.shape)
+    if len(xyz) > DOWNSAMPLE_ABOVE and downsample:
+        n_full = len(xyz)
+        xyz, spacing = voxel_downsample(xyz, voxel_spacing(sigma, min_loop_diameter))
+        notes.append(f"{n_full} points are more than {DOWNSAMPLE_ABOVE}: reduced to {len(xyz)} by a "
+                     f"{spacing * 1000:.1f} mm voxel grid (--no-downsample keeps them all)")
     xyz, more = validate_points(xyz)
+    diagonal = float(np.linalg.norm(xyz.max(axis=0) - xyz.min(axis=0)))
+    if diagonal > LARGE_DIAGONAL:
+        more.append(f"the object is {diagonal:.1f} m across, more than a hand grasps; if the input is in "
+                    f"centimetres, use --scale 0.01")
     return PointCloud(points=xyz, mesh=mesh, name=name, notes=notes + more)
 
 
-def _check_parameters(points, noise, scale, view) -> None:
+def _require_memory(n: int, downsample: bool, what: str) -> None:
+    """Refuse point counts whose loading (and, without downsampling, topology) exceeds memory."""
+    per_point = memory.LOAD_BYTES_PER_POINT
+    if n > DOWNSAMPLE_ABOVE and not downsample:
+        per_point += memory.TOPOLOGY_BYTES_PER_POINT
+        what += " with --no-downsample"
+    memory.require(float(n) * per_point, what)
+
+
+def _check_parameters(points, noise, scale, view, seed=0) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
+        raise ParameterError(f"--seed must be a whole number from 0 to 2^63 - 1, got {seed}")
     if points is not None and (not float(points).is_integer() or points < MIN_POINTS):
         raise ParameterError(f"--points must be a whole number >= {MIN_POINTS}, got {points}")
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         raise ParameterError(f"--noise must be a finite sigma >= 0 in metres, got {noise}")
+    if noise is not None and noise > MAX_NOISE:
+        raise ParameterError(f"--noise {noise:g} is a sigma in metres, larger than a hand-sized object; "
+                             f"for {noise:g} mm use --noise {noise / 1000:g}")
     if not (np.isfinite(scale) and scale > 0):
         raise ParameterError(f"--scale must be a positive finite factor, got {scale}")
     if view is not None:
@@ -122,16 +173,18 @@ def _check_parameters(points, noise, scale, view) -> None:
 
 
 def _read_source(source, object_params):
-    """Return (mesh, None) or (None, points (N,3)) for a path or a built-in object name."""
+    """Return (mesh, None, notes) or (None, points (N,3), notes) for a path or a built-in name.
+
+    A bare name (no folder, no extension) of a built-in object is the object even when a
+    folder of that name exists (a result folder ``cup`` does not shadow the built-in cup)."""
     path = Path(source)
+    from topo_drake import objects
+
+    if not path.suffix and path.parent == Path(".") and str(source) in objects.OBJECTS:
+        return objects.get_mesh(str(source), **object_params), None, []
     if not path.exists():
         if path.suffix or path.parent != Path("."):
             raise InputError(f"no such file: {source}")
-        from topo_drake import objects
-
-        key = str(source)
-        if key in objects.OBJECTS:
-            return objects.get_mesh(key, **object_params), None
         raise InputError(
             f"'{source}' is neither a file nor a built-in object "
             f"(built-in: {', '.join(objects.object_names())})"
@@ -147,11 +200,19 @@ def _read_source(source, object_params):
             f"(supported: {' '.join(SUPPORTED_EXTENSIONS)})"
         )
     try:
+        check_file(path, ext)
         if ext in CLOUD_EXTENSIONS:
-            return None, _read_cloud(path, ext)
+            return None, _read_cloud(path, ext), []
         return _read_mesh_or_ply_cloud(path)
     except (InputError, PointCloudError):
         raise
+    except UnicodeDecodeError as exc:
+        raise InputError(f"cannot read {source}: not UTF-8 or ASCII text (byte at offset {exc.start})") \
+            from exc
+    except PermissionError as exc:
+        raise InputError(f"cannot read {source}: permission denied") from exc
+    except MemoryError as exc:
+        raise InputError(f"cannot read {source}: its contents do not fit in memory") from exc
     except Exception as exc:  # every reader's own failure becomes one clear line
         raise InputError(f"cannot read {source}: {_one_line(exc)}") from exc
 
@@ -205,8 +266,12 @@ def _read_pcd(path: Path) -> np.ndarray:
     with path.open("rb") as f:
         if not f.read(64).lstrip().startswith((b"#", b"VERSION", b"FIELDS")):
             raise InputError(f"cannot read {path}: not a PCD file (no PCD header)")
-    pcd = o3d.io.read_point_cloud(str(path), format="pcd")
-    return np.asarray(pcd.points, dtype=np.float64)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        pcd = o3d.io.read_point_cloud(str(path), format="pcd")
+    pts = np.asarray(pcd.points, dtype=np.float64)
+    if len(pts) == 0:
+        raise InputError(f"cannot read {path}: open3d found no points in the PCD data")
+    return pts
 
 
 def _read_mesh_or_ply_cloud(path: Path):
@@ -219,16 +284,26 @@ def _read_mesh_or_ply_cloud(path: Path):
             raise InputError(f"cannot read {path}: the file holds no geometry")
         loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
     if isinstance(loaded, trimesh.PointCloud):
-        return None, np.asarray(loaded.vertices, dtype=np.float64)
+        return None, np.asarray(loaded.vertices, dtype=np.float64), []
     if not isinstance(loaded, trimesh.Trimesh):
         raise InputError(f"cannot read {path}: unsupported geometry {type(loaded).__name__}")
     if len(loaded.faces) == 0:
-        return None, np.asarray(loaded.vertices, dtype=np.float64)
+        if path.suffix.lower() != ".ply":
+            raise InputError(f"cannot read {path}: the mesh has {len(loaded.vertices)} vertices but no faces")
+        return None, np.asarray(loaded.vertices, dtype=np.float64), []
     if not np.all(np.isfinite(loaded.vertices)):
         raise InputError(f"cannot read {path}: the mesh has non-finite vertex coordinates")
-    if loaded.area <= 0:
+    if loaded.faces.min() < 0 or loaded.faces.max() >= len(loaded.vertices):
+        raise InputError(f"cannot read {path}: a face refers to a vertex the file does not have")
+    with np.errstate(all="ignore"):
+        area = float(loaded.area)
+    if not area > 0:
         raise PointCloudError(f"the mesh in {path} has zero surface area")
-    return loaded, None
+    notes = []
+    if not loaded.is_watertight:
+        notes.append(f"the mesh in {path} is not watertight (it has holes or open edges); its surface "
+                     f"is sampled as it is")
+    return loaded, None, notes
 
 
 def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -246,27 +321,35 @@ def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
     area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
     if not np.isfinite(area.sum()) or area.sum() <= 0:
         raise PointCloudError("the mesh has zero surface area: nothing to sample")
-    face = rng.choice(len(tris), size=n, p=area / area.sum())
-    r1, r2 = rng.random((2, n))
-    s = np.sqrt(r1)
-    a, b, c = 1.0 - s, s * (1.0 - r2), s * r2  # uniform barycentric coordinates
-    t = tris[face]
-    return a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
+    out = np.empty((n, 3), dtype=np.float64)
+    p = area / area.sum()
+    for lo in range(0, n, SAMPLE_CHUNK):  # in chunks: the temporaries stay ~200 MB
+        m = min(SAMPLE_CHUNK, n - lo)
+        face = rng.choice(len(tris), size=m, p=p)
+        r1, r2 = rng.random((2, m))
+        s = np.sqrt(r1)
+        a, b, c = 1.0 - s, s * (1.0 - r2), s * r2  # uniform barycentric coordinates
+        t = tris[face]
+        out[lo:lo + m] = a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
+    return out
 
 
-def drop_nonfinite(points: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """Drop rows with NaN or inf when under 1 % of the cloud; else raise PointCloudError."""
+def drop_nonfinite(points: np.ndarray, name: str | None = None) -> tuple[np.ndarray, list[str]]:
+    """Drop rows with NaN or inf when under 1 % of the cloud (depth sensors mark missing
+    returns so); else raise PointCloudError (naming ``name``, the input, when given)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     finite = np.all(np.isfinite(points), axis=1)
     bad = int((~finite).sum())
     if bad == 0:
         return points, []
     if len(points) == 0 or bad / len(points) >= MAX_NONFINITE_FRACTION:
+        where = f" of {name}" if name else ""
         raise PointCloudError(
-            f"{bad} of {len(points)} points have NaN or infinite coordinates "
-            f"({100 * bad / len(points):.1f} %, at most 1 % can be dropped)"
+            f"{bad} of {len(points)} points{where} have NaN or infinite coordinates "
+            f"({100 * bad / max(len(points), 1):.1f} %, at most 1 % can be dropped)"
         )
-    return points[finite], [f"dropped {bad} points with NaN or infinite coordinates"]
+    where = f" of {name}" if name else ""
+    return points[finite], [f"dropped {bad} points{where} with NaN or infinite coordinates"]
 
 
 def validate_points(points: np.ndarray) -> tuple[np.ndarray, list[str]]:
@@ -295,11 +378,15 @@ def validate_points(points: np.ndarray) -> tuple[np.ndarray, list[str]]:
         points = points[np.sort(first)]
     if len(points) < MIN_POINTS:
         raise PointCloudError(f"only {len(points)} distinct points; at least {MIN_POINTS} are needed")
-    diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-    if diagonal > MAX_DIAGONAL:
+    biggest = float(np.abs(points).max())
+    if biggest > MAX_COORDINATE:
+        raise PointCloudError(f"the coordinates reach {biggest:.3g} m, beyond any object (a corrupt file?)")
+    with np.errstate(all="ignore"):
+        diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    if not diagonal <= MAX_DIAGONAL:
+        unit, factor = ("millimetres", "0.001") if not diagonal <= MM_DIAGONAL else ("centimetres", "0.01")
         raise PointCloudError(
-            f"the bounding box diagonal is {diagonal:.1f} m, which looks like millimetres; "
-            f"try --scale 0.001"
+            f"the bounding box diagonal is {diagonal:.3g} m, which looks like {unit}; try --scale {factor}"
         )
     sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
     if sv[0] <= 0 or sv[1] <= FLATNESS_TOLERANCE * sv[0]:

@@ -283,6 +283,22 @@ def _closed(v: np.ndarray) -> np.ndarray:
     return np.vstack([v, v[:1]]).T
 
 
+#: the replay's camera looks at the object's centre from this many object radii away
+CAMERA_DISTANCE = 3.0
+
+
+def camera_pose(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(camera position (3,), target (3,)) in metres that frame an object of vertices (N, 3):
+    the target is the bounding-box centre, the camera ``CAMERA_DISTANCE`` bounding-sphere radii
+    away, looking down at 30 degrees from the -y side (Meshcat's default of about 1 m shows a
+    cup as a few pixels)."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    target = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.01)
+    direction = np.array([0.0, -np.cos(np.pi / 6), np.sin(np.pi / 6)])
+    return target + CAMERA_DISTANCE * radius * direction, target
+
+
 def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = "barrett", decomposition=None,
                        points=None, fps: float = FPS, meshcat=None) -> str:
     """The HTML text of a Meshcat recording of ``trajectory`` (see module doc).
@@ -314,6 +330,8 @@ def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = 
     if trajectory.target_M is not None:
         m.SetObject(f"{PREFIX}/target_M", Sphere(0.004), Rgba(0.9, 0.1, 0.1, 1.0))
         m.SetTransform(f"{PREFIX}/target_M", RigidTransform(trajectory.target_M))
+    camera, target = camera_pose(np.asarray(object_mesh.vertices, dtype=np.float64))
+    m.SetCameraPose(camera, target)
     if points is not None:
         from pydrake.perception import PointCloud
 

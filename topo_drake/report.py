@@ -1,7 +1,9 @@
 """Output files: JSON, CSV and figures, written atomically (never half-written).
 
 Every writer first writes a temporary file beside the target and then renames it, so an
-interrupted or failed run leaves either the old file or none, never a truncated one.
+interrupted or failed run leaves either the old file or none, never a truncated one. A run
+with several outputs stages them all in an :class:`~topo_drake.outputs.OutputTransaction`
+(temporary files and folders beside the targets, moved into place together at the end).
 """
 
 from __future__ import annotations

@@ -53,7 +53,7 @@ def _seed(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'")
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
     if not 0 <= value < 2**63:
         raise argparse.ArgumentTypeError(f"the seed must be a whole number from 0 to 2^63 - 1, got {value}")
     return value
@@ -315,7 +315,7 @@ def write_grasp_outputs(result, points, out_dir, figures: bool = True,
         data["provenance"] = provenance
     written = [write_json(out_dir / "grasps.json", data)]
     if figures:
-        name = lambda f: out_dir / f
+        name = lambda f: out_dir / f  # noqa: E731
         written.append(save_figure(fig.plot_start_poses(result, points), name("start_poses.png")))
         written.append(save_figure(fig.plot_grasps(result, points), name("grasps.png")))
         written.append(save_figure(fig.plot_grasps(result, points, min_gli=0.75), name("grasps_gli075.png")))

@@ -66,15 +66,24 @@ def describe_input(source, mesh=None, scale: float = 1.0) -> dict:
 
 
 def provenance(args, cloud=None, argv=None, **extra) -> dict:
-    """The provenance record of a CLI run (``args`` from the parser, ``cloud`` the PointCloud)."""
+    """The provenance record of a CLI run (``args`` from the parser, ``cloud`` the PointCloud):
+    points and noise as the run used them (for a cloud, points None means all of them)."""
+    from topo_drake.io import DEFAULT_NOISE, DEFAULT_POINTS
+
     argv = list(sys.argv[1:] if argv is None else argv)
+    mesh = getattr(cloud, "mesh", None) is not None
+    points, noise = getattr(args, "points", None), getattr(args, "noise", None)
+    if mesh:  # the defaults the run used: a mesh is sampled, a cloud kept whole and noise-free
+        points, noise = points or DEFAULT_POINTS, DEFAULT_NOISE if noise is None else noise
+    elif noise is None:
+        noise = 0.0
     record = {
         "command": "topo-drake " + shlex.join(argv),
         "input": describe_input(args.input, getattr(cloud, "mesh", None), getattr(args, "scale", 1.0)),
         "seed": getattr(args, "seed", 0),
-        "points": getattr(args, "points", None),
+        "points": points,
         "points_used": None if cloud is None else len(cloud.points),
-        "noise": getattr(args, "noise", None),
+        "noise": noise,
         "scale": getattr(args, "scale", 1.0),
         "epsilon_mode": "auto" if getattr(args, "epsilon", "auto") == "auto" else "fixed",
         "epsilon": getattr(args, "epsilon", "auto"),

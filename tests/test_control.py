@@ -5,15 +5,20 @@ import pytest
 
 pytest.importorskip("pydrake")
 
-from topo_drake.control.controllers import ControllerParams, DiffIKController, JacobianTransposeController, task_error
+from topo_drake.control.controllers import (
+    ControllerParams,
+    DiffIKController,
+    JacobianTransposeController,
+    task_error,
+)
 from topo_drake.control.diagram import GraspDiagram, StopRule
-from topo_drake.control.task_map import SegmentTarget, TopologyTaskMap, collision_potential, evaluate_task_map
+from topo_drake.control.task_map import SegmentTarget, collision_potential, evaluate_task_map
 from topo_drake.grasp import subdivide_loop
 from topo_drake.planning import initial_configuration
 from topo_drake.invariants import projected_winding
+from topo_drake.io import load_points
 from topo_drake.objects import get_mesh
 from topo_drake.topology import find_loops, segment_frames
-from topo_drake.io import load_points
 
 pytestmark = pytest.mark.xdist_group("drake_torus")
 
@@ -143,19 +148,25 @@ def test_controller_parameters_are_checked():
 
     with pytest.raises(ParameterError, match="delta"):
         ControllerParams(delta=0.0).check()
+    with pytest.raises(ParameterError, match="stop_rule max_penetration"):
+        StopRule(max_penetration=-1.0).check()
 
 
-def test_scenario_sections_configure_the_controller():
-    from topo_drake.control.diagram import StopRule
-    from topo_drake.errors import ParameterError
+def test_scenario_sections_configure_the_diagram(tmp_path):
+    """A scenario file's overrides reach the controller, the stop rule, the task map and the planner."""
+    from importlib import resources
 
-    p = ControllerParams.from_dict({"delta": 0.5, "gain_winding": 3.0})
-    assert p.delta == 0.5 and p.gain_winding == 3.0 and p.period == ControllerParams().period
-    assert StopRule.from_dict({"window": 50}).window == 50
-    with pytest.raises(ParameterError, match="unknown controller params nope"):
-        ControllerParams.from_dict({"nope": 1})
-    with pytest.raises(ParameterError, match="unknown stop_rule keys"):
-        StopRule.from_dict({"windw": 3})
+    from topo_drake.collision import convex_decomposition
+
+    path = tmp_path / "mine.yaml"
+    path.write_text((resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
+                    + "  controller: {delta: 0.5}\n  stop_rule: {window: 50}\n  planner: {time_budget: 1.5}\n"
+                    "  signed_distance: {collision_distance: 0.008}\n")
+    mesh = get_mesh("torus")
+    system = GraspDiagram(mesh, decomposition=convex_decomposition(mesh), scenario=path)
+    assert system.controller.params.delta == 0.5 and system.controller.params.period == ControllerParams().period
+    assert system.stop_rule.window == 50 and system.planner_options["time_budget"] == 1.5
+    assert system.task_map._d0 == 0.008
 
 
 def test_safety_filter_is_the_exact_projection():

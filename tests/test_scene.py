@@ -1,21 +1,26 @@
 """HandScene: scenario files, object collision geometry (holes stay open), signed distances."""
 
+import re
+from importlib import resources
+
 import numpy as np
 import pytest
 import trimesh
+import yaml
 
 pytest.importorskip("pydrake")
 from pydrake.common.eigen_geometry import Quaternion  # noqa: E402
+from pydrake.geometry import ProximityProperties  # noqa: E402
 from pydrake.math import RigidTransform  # noqa: E402
 from pydrake.multibody.plant import MultibodyPlant  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource  # noqa: E402
-from pydrake.geometry import ProximityProperties  # noqa: E402
 
 from topo_drake import objects  # noqa: E402
 from topo_drake.collision import convex_decomposition  # noqa: E402
 from topo_drake.errors import GeometryError, InputError, ParameterError  # noqa: E402
-from topo_drake.scene import HandScene, load_scenario, scenario_names  # noqa: E402
+from topo_drake.scenario import load_scenario, scenario_names  # noqa: E402
+from topo_drake.scene import HandScene  # noqa: E402
 from topo_drake.topology import find_loops  # noqa: E402
 
 PROBE_RADIUS = 0.003  # a 6 mm thick probe
@@ -38,28 +43,72 @@ def cup_scene():
 
 
 def test_scenarios_listed_and_parsed():
+    """The built-in scenario loads through the typed schema; every default comes from the
+    dataclasses (the file names only the hand and its directives)."""
+    from pydrake.multibody.parsing import ModelDirective
+
+    from topo_drake.collision import DEFAULT_VHACD, VhacdParams
+    from topo_drake.control.controllers import ControllerParams
+    from topo_drake.control.stop_rule import StopRule
+    from topo_drake.planning import DEFAULT_CLEARANCE, DEFAULT_TIME_BUDGET
+
     assert "barrett" in scenario_names()
     sc = load_scenario("barrett")
-    assert sc.hand == "barrett" and sc.hand_model_instance == "hand"
-    assert "barrett_hand.sdf" in sc.directives_yaml
-    assert sc.signed_distance["max_distance"] == 0.01
-    from topo_drake.control.controllers import ControllerParams
-    from topo_drake.control.diagram import StopRule
-    from topo_drake.planning import PLANNERS
+    assert sc.name == "barrett" and sc.hand == "barrett" and sc.hand_model_instance == "hand"
+    assert len(sc.directives) == 1 and isinstance(sc.directives[0], ModelDirective)
+    assert sc.directives[0].add_model.file.endswith("barrett_hand.sdf")
+    assert sc.controller == ControllerParams() and sc.controller.delta == 0.8  # paper Eq. 5
+    assert sc.stop_rule == StopRule() and sc.stop_rule.window == 200  # paper Sec. IV
+    assert sc.object.vhacd == VhacdParams() and sc.object.vhacd.to_kwargs() == DEFAULT_VHACD
+    assert sc.signed_distance.collision_distance == 0.01  # paper Sec. III-C: 1 cm
+    assert (sc.planner.time_budget, sc.planner.clearance) == (DEFAULT_TIME_BUDGET, DEFAULT_CLEARANCE)
+    raw = (resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
+    assert not {"controller", "stop_rule", "planner", "vhacd", "signed_distance"} & set(yaml.safe_load(raw)["scenario"])
 
-    assert ControllerParams.from_dict(sc.controller["params"]).delta == 0.8  # paper Eq. 5
-    assert StopRule.from_dict(sc.controller["stop_rule"]).window == 200  # paper Sec. IV
-    assert sc.planner["planner"] in PLANNERS
-    assert set(sc.to_dict()) >= {"hand", "object", "controller", "planner", "world"}
+
+def test_scenario_round_trips_through_its_dict_and_yaml(tmp_path):
+    """to_dict (what grasps.json records) and to_yaml load back to the same tree, overrides kept."""
+    import json
+    import pickle
+
+    from topo_drake.scenario import scenario_from_dict, scenario_from_yaml
+
+    path = tmp_path / "mine.yaml"
+    path.write_text(load_scenario("barrett").to_yaml().replace("window: 200", "window: 50"))
+    sc = load_scenario(path)
+    assert sc.stop_rule.window == 50 and sc.name == "barrett"
+    d = json.loads(json.dumps(sc.to_dict()))
+    assert scenario_from_dict(d).to_dict() == d
+    assert scenario_from_yaml(sc.to_yaml()).to_dict() == d
+    assert pickle.loads(pickle.dumps(sc)).to_dict() == d
+    assert load_scenario(str(path)).to_dict() == d
+
+
+@pytest.mark.parametrize("text, message", [
+    ("scenario:\n  hand: barrett\n", r"missing key scenario.directives"),
+    ("scenario:\n  hand: barrett\n  stop_rule:\n    windw: 3\n", r"unknown key scenario.stop_rule.windw"),
+    ("scenario:\n  hand: barrett\n  object:\n    vhacd:\n      hulls: 3\n",
+     r"unknown key scenario.object.vhacd.hulls"),
+    ("scenario:\n  hand: barrett\n  directives:\n  - add_modl: {}\n", r"unknown key scenario.directives.0.add_modl"),
+    ("scenario:\n  hand: barrett\n  controller:\n    delta: lots\n", r"a value has the wrong type"),
+    ("scenario:\n  hand: barrett\n  controller:\n    delta: -1\n", r"controller parameter delta must be positive"),
+    ("scenario:\n  hand: barrett\n  stop_rule:\n    window: 0\n", r"stop_rule window must be a positive"),
+    ("scenario:\n  planner:\n    planner: prm\n  hand: barrett\n", r"planner.planner must be one of"),
+    ("hand: barrett\n", r"has no top-level 'scenario' key"),
+    ("scenario: [1\n", r"is not valid YAML"),
+])
+def test_scenario_errors_name_the_key_and_file(tmp_path, text, message):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    with pytest.raises(InputError, match=rf"scenario file {re.escape(str(bad))}: .*{message}|"
+                                         rf"scenario file {re.escape(str(bad))} {message}") as err:
+        load_scenario(bad)
+    assert "\n" not in str(err.value)
 
 
 def test_scenario_errors(tmp_path):
     with pytest.raises(InputError, match=r"unknown scenario 'nope'; available: .*barrett"):
         load_scenario("nope")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("scenario:\n  hand: barrett\n")
-    with pytest.raises(InputError, match=r"scenario file .*bad.yaml is malformed \(KeyError"):
-        load_scenario(bad)
     missing = tmp_path / "missing.yaml"
     missing.write_text("scenario:\n  hand: barrett\n  directives:\n  - add_model:\n      name: hand\n"
                        "      file: package://topo_drake_models/none.sdf\n")
@@ -243,12 +292,11 @@ def test_external_builder_and_query_object(torus):
     want = own.signed_distance(0.05)
 
     builder = DiagramBuilder()
-    ext = HandScene(torus, builder=builder, connect_plant_poses=False)
+    ext = HandScene(torus, builder=builder)
     assert isinstance(ext.plant, MultibodyPlant)
-    to_pose = builder.AddSystem(MultibodyPositionToGeometryPose(ext.plant))
+    assert isinstance(ext.get_positions_input_port().get_system(), MultibodyPositionToGeometryPose)
     src = builder.AddSystem(ConstantVectorSource(q))
-    builder.Connect(src.get_output_port(), to_pose.get_input_port())
-    builder.Connect(to_pose.get_output_port(), ext.scene_graph.get_source_pose_port(ext.plant.get_source_id()))
+    builder.Connect(src.get_output_port(), ext.get_positions_input_port())
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     qo = ext.scene_graph.get_query_output_port().Eval(ext.scene_graph.GetMyContextFromRoot(ctx))
@@ -262,6 +310,8 @@ def test_external_builder_and_query_object(torus):
         np.testing.assert_allclose(a, b, atol=1e-12)
     with pytest.raises(ParameterError, match="pass query_object explicitly"):
         ext.signed_distance(0.01)
+    with pytest.raises(ParameterError, match="its poses come from set_positions"):
+        own.get_positions_input_port()
 
 
 def _assert_sd_equal(a, b):
@@ -340,6 +390,7 @@ def test_other_world_geometry_is_not_the_object(torus):
 
     builder = DiagramBuilder()
     scene = HandScene(torus, builder=builder)
+    builder.ExportInput(scene.get_positions_input_port(), "q")
     sg = scene.scene_graph
     src = sg.RegisterSource("floor")
     floor = GeometryInstance(RigidTransform([0.0, 0.0, -0.6]), Box(2.0, 2.0, 0.2), "floor")
@@ -347,8 +398,9 @@ def test_other_world_geometry_is_not_the_object(torus):
     sg.RegisterAnchoredGeometry(src, floor)
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
-    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
-    scene.set_configuration(RigidTransform([0.0, 0.0, -0.45]), scene.hand.open_u, plant_ctx)  # palm 5 cm above the floor
+    plant_ctx = scene.plant.CreateDefaultContext()
+    q = scene.set_configuration(RigidTransform([0.0, 0.0, -0.45]), scene.hand.open_u, plant_ctx)  # palm 5 cm above the floor
+    diagram.get_input_port(0).FixValue(ctx, q)
     qo = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
     assert any(True for _ in qo.ComputeSignedDistancePairwiseClosestPoints(0.1))  # the floor pairs exist ...
     assert scene.signed_distance(0.1, query_object=qo, plant_context=plant_ctx).links == []  # ... and are dropped

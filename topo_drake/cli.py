@@ -143,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     from topo_drake.verify.command import add_verify_options, add_verify_parser
 
     add_verify_options(p, flag=True)
+    p.add_argument("--scenario", default=None, metavar="FILE|NAME",
+                   help="the scenario: a YAML file or a built-in name (default: the hand's, else barrett): "
+                        "hand model directives, collision, controller, stop rule and planner settings")
     o = p.add_argument_group("output")
     o.add_argument("--out", metavar="DIR", default=None,
                    help="write grasps.json and the figures here (default results/grasp/<input name>)")
@@ -167,8 +170,9 @@ def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"how the hand reaches the loop (default {APPROACHES[0]})")
     g.add_argument("--controller", choices=CONTROLLER_NAMES, default="diffik",
                    help="differential IK (default) or the paper's Jacobian transpose")
-    g.add_argument("--hand", default="barrett",
-                   help="hand model: barrett (BarrettHand BH8, default) or wsg (Schunk WSG 50 gripper)")
+    g.add_argument("--hand", default=None,
+                   help="hand model: barrett (BarrettHand BH8, default) or wsg (Schunk WSG 50 gripper); "
+                        "default: the scenario's")
     g.add_argument("--segment-length", type=_float, default=None, metavar="M",
                    help="split loop edges longer than M metres into grasp targets (default 0.015)")
     g.add_argument("--workers", type=_positive_int, default=None,
@@ -338,8 +342,10 @@ def _grasp(args, tx) -> int:
 
     out_dir = Path(args.out) if args.out else Path("results") / "grasp" / Path(str(args.input)).stem
     from topo_drake.hands import get_hand
+    from topo_drake.scenario import load_scenario, scenario_for
 
-    hand = get_hand(args.hand)
+    scenario = load_scenario(scenario_for(args.hand, args.scenario))
+    hand = get_hand(args.hand if args.hand is not None else scenario.hand)
     json_path = tx.add_file(args.json, "JSON") if args.json else None
     html_path = tx.add_file(args.html, "HTML replay") if args.html else None
     staged = tx.add_folder(out_dir)
@@ -359,8 +365,9 @@ def _grasp(args, tx) -> int:
         controller=args.controller, seed=args.seed, workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(), meshcat=args.meshcat, verbose=args.verbose > 0,
         verify=verify_cmd.options_from_args(args) if args.verify else None,
+        scenario=scenario,
         **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}))
-    result.input_options = verify_cmd.input_options(args, result_loops, hand.name)
+    result.input_options = verify_cmd.input_options(args, result_loops, hand.name, args.scenario)
     say(args, f"{cloud.name}: {len(cloud.points)} points, edge limit {result_loops.epsilon:.4f} m, "
               f"b1 = {result_loops.betti[1]}, approach {args.approach}, controller {args.controller}")
     say(args, format_table(grasp_summary_rows(result)))
@@ -441,12 +448,13 @@ def config_from_args(args):
 
     if getattr(args, "check_exact", False):
         log.warning("note: --check-exact is ignored by the experiments")
-    if getattr(args, "hand", "barrett") != "barrett":
+    hand = getattr(args, "hand", None) or "barrett"
+    if hand != "barrett":
         from topo_drake.hands import get_hand
 
-        get_hand(args.hand)
+        get_hand(hand)
     return ExperimentConfig(
-        quick=args.quick, seed=args.seed, workers=args.workers, controller=args.controller, hand=args.hand,
+        quick=args.quick, seed=args.seed, workers=args.workers, controller=args.controller, hand=hand,
         approaches=(args.approach,) if args.approach else None, segment_length=args.segment_length,
         epsilon=args.epsilon, exact=args.exact, min_diameter=args.min_diameter, points=args.points,
         noise=args.noise, figures=not args.no_figures,

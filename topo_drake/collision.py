@@ -6,25 +6,44 @@ V-HACD (`vhacdx`), cached on disk by a content hash of the mesh and the paramete
 (directory: $TOPO_DRAKE_CACHE, else ~/.cache/topo-drake).
 """
 
-from __future__ import annotations
 
 import hashlib
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
 from topo_drake.errors import GeometryError, ParameterError
 
-#: V-HACD defaults: holes stay open and the pieces follow a 0.26 m torus to within ~1.7 mm
-#: (32 hulls at 100k voxels deviate up to ~6 mm); ~5 s for a torus, ~12 s for the YCB mug, once.
-DEFAULT_VHACD = {"maxConvexHulls": 64, "resolution": 400_000, "minimumVolumePercentErrorAllowed": 0.5,
-                 "maxNumVerticesPerCH": 64}
-_ALLOWED = {"maxConvexHulls", "resolution", "minimumVolumePercentErrorAllowed", "maxRecursionDepth",
-            "shrinkWrap", "fillMode", "maxNumVerticesPerCH", "minEdgeLength", "findBestPlane"}
+
+@dataclass
+class VhacdParams:
+    """V-HACD parameters (``vhacdx.compute_vhacd`` keyword names); None leaves vhacdx's own default.
+
+    The defaults keep the holes open and the pieces follow a 0.26 m torus to within ~1.7 mm
+    (32 hulls at 100k voxels deviate up to ~6 mm); ~5 s for a torus, ~12 s for the YCB mug, once.
+    """
+
+    maxConvexHulls: int = 64
+    resolution: int = 400_000
+    minimumVolumePercentErrorAllowed: float = 0.5
+    maxNumVerticesPerCH: int = 64
+    maxRecursionDepth: int | None = None
+    shrinkWrap: bool | None = None
+    fillMode: str | None = None
+    minEdgeLength: int | None = None
+    findBestPlane: bool | None = None
+
+    def to_kwargs(self) -> dict:
+        """The parameters that are set, as ``compute_vhacd`` keyword arguments."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+
+DEFAULT_VHACD = VhacdParams().to_kwargs()
+_ALLOWED = {f.name for f in fields(VhacdParams)}
 _FORMAT = 2
 
 
@@ -89,7 +108,7 @@ def convex_decomposition(mesh, params: dict | None = None, cache: bool = True) -
 
     Args:
         mesh: a trimesh.Trimesh or a (vertices (N,3), faces (F,3)) pair, metres.
-        params: V-HACD keyword overrides of `DEFAULT_VHACD` (vhacdx.compute_vhacd names).
+        params: ``VhacdParams``, or a mapping of overrides of its defaults (``DEFAULT_VHACD``).
         cache: read/write the on-disk cache.
     Returns:
         ConvexDecomposition with one (n_i,3) vertex array per convex piece.
@@ -103,6 +122,8 @@ def convex_decomposition(mesh, params: dict | None = None, cache: bool = True) -
             raise GeometryError("object must be a trimesh.Trimesh or a (vertices, faces) pair") from None
     v, f = _check_mesh(vertices, faces)
     p = dict(DEFAULT_VHACD)
+    if isinstance(params, VhacdParams):
+        params = params.to_kwargs()
     for k, val in (params or {}).items():
         if k not in _ALLOWED:
             raise ParameterError(f"unknown V-HACD parameter {k!r}; allowed: {', '.join(sorted(_ALLOWED))}")

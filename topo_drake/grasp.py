@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -110,6 +110,7 @@ class GraspResult:
     hand: str
     seconds: dict
     input_options: dict = field(default_factory=dict)
+    scenario: dict | None = None  # Scenario.to_dict() of the settings the hypotheses were made with
 
     def summary(self) -> dict:
         """Counts of the paper's Fig. 7/9: starts generated/rejected, hypotheses, GLI shares."""
@@ -137,6 +138,8 @@ class GraspResult:
                      "hypotheses": [h.to_dict() for h in self.hypotheses],
                      "rejected": [h.to_dict() for h in self.rejected],
                      "summary": self.summary()})
+        if self.scenario is not None:
+            data["scenario"] = self.scenario
         data["seconds"] = {**data.get("seconds", {}), **{f"grasp_{k}": v for k, v in self.seconds.items()}}
         if self.input_options:
             data["input_options"] = dict(self.input_options)
@@ -305,13 +308,13 @@ def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: st
     """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``."""
     from topo_drake.collision import convex_decomposition
     from topo_drake.control.task_map import SegmentTarget
-    from topo_drake.scene import load_scenario
+    from topo_drake.scenario import load_scenario
     from topo_drake.topology import segment_frames
 
     t0 = time.perf_counter()
     surface = loops_result.complex.boundary_surface()
     collision_mesh = mesh if mesh is not None else surface
-    decomposition = convex_decomposition(collision_mesh, load_scenario(scenario).object.get("vhacd"))
+    decomposition = convex_decomposition(collision_mesh, load_scenario(scenario).object.vhacd)
     items = []
     loop_vertices = {k: loops_result.loops[k].vertices for k in chosen}
     for k in chosen:
@@ -322,13 +325,13 @@ def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: st
                        loop_vertices=loop_vertices, items=items, seconds=time.perf_counter() - t0)
 
 
-def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str = "barrett",
+def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str | None = None,
                               approach: str = APPROACHES[0], controller: str = "diffik",
                               epsilon="auto", seed: int = 0, params=None, workers: int | None = None,
                               progress: bool = False, loops: list[int] | None = None,
                               max_segment_length: float = MAX_SEGMENT_LENGTH, stop_rule=None,
                               meshcat: bool = False, verbose: bool = False,
-                              scenario: str | None = None, verify=None) -> GraspResult:
+                              scenario=None, verify=None) -> GraspResult:
     """Procedure 1 over every graspable loop and its segments.
 
     Args:
@@ -337,7 +340,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         mesh: the object's surface for collisions (trimesh); default: the filtered Delaunay
             boundary surface at the chosen edge limit (the paper uses the original mesh when
             there is one, so pass it).
-        hand: hand name. approach: "rrt" (OMPL, default) or "straight" (the paper's test).
+        hand: hand name (default: the scenario's).
+        approach: "rrt" (OMPL, default) or "straight" (the paper's test).
         controller: "diffik" or "jt". seed: also seeds each segment's planner.
         params: ControllerParams. stop_rule: control.diagram.StopRule.
         workers: processes (default: available cores).
@@ -345,8 +349,9 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         max_segment_length: loop edges longer than this (m) are split for grasp targets.
         meshcat: show the runs in Meshcat (one worker; the URL is logged).
         verbose: let OMPL's log lines through.
-        scenario: systems/ scenario (hand model, V-HACD, controller and planner settings);
-            default: the hand's.
+        scenario: a Scenario, a built-in scenario name or a YAML path (hand model, V-HACD,
+            controller, stop rule and planner settings; default: the hand's); params and
+            stop_rule override its ones. The result records the scenario used (``GraspResult.scenario``).
         verify: ``topo_drake.verify.VerifyOptions``: also verify every hypothesis (escape
             search, hold tests) in the same workers, into ``GraspHypothesis.verification``.
 
@@ -357,16 +362,19 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         NoLoopsError: no graspable loop.
     """
     from topo_drake.hands import get_hand
-    from topo_drake.scene import scenario_for
+    from topo_drake.scenario import load_scenario, scenario_for
     from topo_drake.topology import find_loops
 
+    scenario = load_scenario(scenario_for(hand, scenario))
+    hand = hand if hand is not None else scenario.hand
+    used = replace(scenario, hand=hand, controller=params if params is not None else scenario.controller,
+                   stop_rule=stop_rule if stop_rule is not None else scenario.stop_rule)
     if approach not in APPROACHES:
         raise ParameterError(f"unknown approach {approach!r}; choose one of: {', '.join(APPROACHES)}")
     if controller not in CONTROLLER_NAMES:
         raise ParameterError(f"unknown controller {controller!r}; choose one of: {', '.join(CONTROLLER_NAMES)}")
     t_all = time.perf_counter()
     points = np.asarray(points, dtype=np.float64)
-    scenario = scenario_for(hand, scenario)
     if loops_result is None:
         loops_result = find_loops(points, epsilon=epsilon, seed=seed,
                                   hand_min_diameter=get_hand(hand).min_loop_diameter)
@@ -387,7 +395,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
         loops=loops_result, hypotheses=[h for h in results if h.accepted],
         rejected=[h for h in results if not h.accepted], approach=approach, controller=controller,
         hand=hand, seconds={"setup": work.seconds, "hypotheses": t_control, "total": time.perf_counter() - t_all,
-                            "workers": n_workers})
+                            "workers": n_workers}, scenario=used.to_dict())
 
 
 def _map(items, init, n_workers: int, progress: bool, meshcat: bool):

@@ -88,7 +88,7 @@ def provenance(args, cloud=None, argv=None, **extra) -> dict:
         "epsilon_mode": "auto" if getattr(args, "epsilon", "auto") == "auto" else "fixed",
         "epsilon": getattr(args, "epsilon", "auto"),
         "hand": getattr(args, "hand", "barrett"),
-        "scenario": getattr(args, "scenario", None) or getattr(args, "hand", "barrett"),
+        "scenario": getattr(args, "scenario", None) or getattr(args, "hand", None) or "barrett",
         "downsample": not getattr(args, "no_downsample", False),
         "versions": versions(),
     }

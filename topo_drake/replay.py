@@ -66,43 +66,12 @@ def _field(h, name, default=None):
     return h.get(name, default) if isinstance(h, dict) else getattr(h, name, default)
 
 
-class _RecordingSimulator:
-    """Stands in for ``GraspDiagram.simulator`` during one run: forwards every call and wraps
-    the monitor ``GraspDiagram.run`` installs so that each controller iterate q is recorded."""
-
-    def __init__(self, simulator, record):
-        self._simulator = simulator
-        self._record = record
-
-    def set_monitor(self, monitor):
-        def wrapped(root_context):
-            self._record()
-            return monitor(root_context)
-
-        self._simulator.set_monitor(wrapped)
-
-    def __getattr__(self, name):
-        return getattr(self._simulator, name)
-
-
 def record_control(system, target, q0, stop_rule=None):
-    """Run ``system.run(target, q0)`` and record every iterate: (ControlRun, list of (nq,) q).
-
-    The list ends at the iterate the run returns (the last one within its penetration tolerance).
-    """
-    iterates: list[np.ndarray] = []
-    original = system.simulator
-
-    def record():
-        iterates.append(np.array(system.controller.get_q(system.controller_context), dtype=np.float64))
-
-    system.simulator = _RecordingSimulator(original, record)
-    try:
-        run = system.run(target, q0) if stop_rule is None else system.run(target, q0, stop_rule)
-    finally:
-        system.simulator = original
-    last = [k for k, q in enumerate(iterates) if np.array_equal(q, run.q)]
-    iterates = iterates[: last[-1] + 1] if last else iterates + [np.asarray(run.q, dtype=np.float64)]
+    """Run ``system.run(target, q0)`` and return (ControlRun, list of (nq,) q): the q of every
+    control iteration (the diagram's per-iteration log), up to the iterate the run returns
+    (the last one within its penetration tolerance)."""
+    run = system.run(target, q0, stop_rule)
+    iterates = [np.array(q, dtype=np.float64) for q in system.control_iterates()[: run.index + 1]]
     return run, iterates
 
 
@@ -259,7 +228,7 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None,
         notes.append(f"the re-run ends {deviation:.2e} (m/rad) from the recorded hypothesis")
         log.warning("replay: %s", notes[-1])
     return GraspTrajectory(q=np.array(frames), phases=phases, deviation=deviation,
-                           loop=None if loop_vertices is None else np.asarray(loop_vertices, dtype=np.float64),
+                           loop=None if loop_vertices is None else np.asarray(loop_vertices, dtype=float),
                            target_M=target.M.copy(), notes=notes)
 
 
@@ -318,13 +287,14 @@ def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = 
         raise ParameterError("the trajectory has no frames to replay")
     m = meshcat if meshcat is not None else _meshcat()
     builder = DiagramBuilder()
-    scene = HandScene(object_mesh, hand=hand, decomposition=decomposition, builder=builder, connect_plant_poses=True)
+    scene = HandScene(object_mesh, hand=hand, decomposition=decomposition, builder=builder)
     params = MeshcatVisualizerParams()
     params.publish_period = 1.0 / fps
     vis = MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, m, params)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
+    positions = scene.get_positions_input_port()  # the geometry poses Meshcat draws
+    positions_context = positions.get_system().GetMyMutableContextFromRoot(context)
     if trajectory.loop is not None:
         m.SetLine(f"{PREFIX}/loop", _closed(trajectory.loop), 4.0, Rgba(0.1, 0.35, 0.95, 1.0))
     if trajectory.target_M is not None:
@@ -348,10 +318,10 @@ def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = 
     animation = vis.StartRecording(set_transforms_while_recording=False)
     for k, q in enumerate(trajectory.q):
         context.SetTime(k / fps)
-        scene.plant.SetPositions(plant_context, q)
+        positions.FixValue(positions_context, q)
         diagram.ForcedPublish(context)
     vis.StopRecording()
-    last = int(round((len(trajectory) - 1)))
+    last = int(round(len(trajectory) - 1))
     animation.SetProperty(0, f"{PREFIX}/control_curves/start", "visible", True)
     animation.SetProperty(1, f"{PREFIX}/control_curves/start", "visible", False)
     animation.SetProperty(0, f"{PREFIX}/control_curves/final", "visible", False)

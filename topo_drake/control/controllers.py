@@ -22,7 +22,6 @@ enforced by projecting dp onto those half-spaces.
 One update is one control iteration of ``period`` seconds of simulated time.
 """
 
-from __future__ import annotations
 
 from dataclasses import dataclass
 
@@ -39,7 +38,7 @@ from scipy.optimize import nnls
 from topo_drake.errors import ParameterError
 
 
-@dataclass(frozen=True)
+@dataclass
 class ControllerParams:
     """Gains and limits of the topology controllers.
 
@@ -74,11 +73,6 @@ class ControllerParams:
     clearance: float = 0.0015
     damping: float = 0.5
 
-    @classmethod
-    def from_dict(cls, data: dict | None) -> "ControllerParams":
-        """Parameters from a scenario's ``controller.params`` mapping (missing keys: defaults)."""
-        return cls(**_known_keys(cls, data or {}, "controller params")).check()
-
     def finger_speed(self, hand) -> np.ndarray:
         """(nu,) |u_dot| limits (rad/s)."""
         if self.max_finger_speed is None:
@@ -90,22 +84,12 @@ class ControllerParams:
         return np.array([self.gain_winding] * l + [self.gain_plane, self.gain_collision, self.gain_approach])
 
     def check(self) -> "ControllerParams":
+        """This, after checking that the step sizes and speed limits are positive (ParameterError)."""
         for name in ("delta", "period", "max_speed", "max_angular_speed", "alpha"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ParameterError(f"controller parameter {name} must be positive, got {value}")
         return self
-
-
-def _known_keys(cls, data: dict, what: str) -> dict:
-    """``data`` restricted to the dataclass fields of ``cls``; ParameterError for unknown keys."""
-    from dataclasses import fields
-
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ParameterError(f"unknown {what} {', '.join(unknown)} (valid: {', '.join(sorted(names))})")
-    return dict(data)
 
 
 def task_error(gamma: np.ndarray, l: int, delta: float) -> np.ndarray:
@@ -240,7 +224,8 @@ class DiffIKController(TopologyController):
         self._lower = np.concatenate([-big, hand.u_lower])
         self._upper = np.concatenate([big, hand.u_upper])
         self._dik.set_joint_position_limits((self._lower, self._upper))
-        vmax = np.concatenate([np.full(3, p.max_angular_speed), np.full(3, p.max_speed), p.finger_speed(hand)])
+        vmax = np.concatenate([np.full(3, p.max_angular_speed), np.full(3, p.max_speed),
+                               p.finger_speed(hand)])
         self._dik.set_joint_velocity_limits((-vmax, vmax))
         self._dik.set_nominal_joint_position(np.zeros(self.n_t))
         self._dik.set_joint_centering_gain(np.zeros((self.n_t, self.n_t)))
@@ -253,8 +238,10 @@ class DiffIKController(TopologyController):
     def step(self, gamma, J, u):
         V = self.params.gains(self.l) * task_error(gamma, self.l, self.params.delta)
         self._q_local[6:] = np.clip(u, self.scene.hand.u_lower, self.scene.hand.u_upper)
-        result = DoDifferentialInverseKinematics(self._q_local, self._v0, V, np.ascontiguousarray(J), self._dik)
-        if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound or result.joint_velocities is None:
+        result = DoDifferentialInverseKinematics(self._q_local, self._v0, V, np.ascontiguousarray(J),
+                                                 self._dik)
+        no_solution = result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound
+        if no_solution or result.joint_velocities is None:
             return np.zeros(self.n_t), False
         dp = self._clamp(np.asarray(result.joint_velocities))
         return dp, result.status == DifferentialInverseKinematicsStatus.kSolutionFound

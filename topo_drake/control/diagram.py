@@ -1,15 +1,20 @@
-"""The grasp-control diagram of DESIGN.md, built once and reused for every loop segment.
+"""The grasp-control diagram, built once and reused for every loop segment.
 
 ```
  controller --q--> MultibodyPositionToGeometryPose --poses--> SceneGraph --query--+
-     ^                                                                            |
+     ^        |                                                                   |
+     |        +--q--> VectorLogSink (one sample per control iteration)            |
      +---- Gamma, J_Gamma ---- TopologyTaskMap <------------------- q ------------+
 ```
 
 ``GraspDiagram.run(target, q0)`` resets the controller state to q0 and the task map's
-segment parameter to ``target``, then advances a Drake Simulator until the windings stop
-improving (the paper's rule: the gain over the last ``window`` = 200 iterations is below
-``min_gain``), the controller is stuck, or ``max_iterations``.
+segment parameter to ``target``, then advances a Drake Simulator until the stop rule
+(``topo_drake.control.stop_rule``) ends the run: the windings stop improving (the paper's
+rule: the gain over the last ``window`` = 200 control iterations is below ``min_gain``), the
+controller is stuck, or ``max_iterations``. The rule sees one record per control iteration
+(the controller's own periodic update, counted in its discrete state), however many
+simulator steps a visualizer's publish events add between them; the q of every iteration
+is logged by a ``VectorLogSink`` sampled at the controller's period (``control_iterates``).
 """
 
 from __future__ import annotations
@@ -18,51 +23,31 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import LogVectorOutput
 
 from topo_drake.control.controllers import ControllerParams, make_controller
+from topo_drake.control.stop_rule import StopMonitor, StopRule
 from topo_drake.control.task_map import TopologyTaskMap
+from topo_drake.scenario import load_scenario, scenario_for
 from topo_drake.scene import HandScene
 
-
-@dataclass(frozen=True)
-class StopRule:
-    """When the controller stops (paper Sec. IV).
-
-    window: iterations over which the winding gain is measured (paper: 200).
-    min_gain: a gain (max over the curves, turns) below this is insignificant.
-    max_iterations: iteration cap. stuck_iterations: consecutive stuck steps that stop it.
-    max_penetration: the run returns the last iterate whose hand-object signed distance is
-        above -max_penetration (m): a linearised safety filter can overshoot by a millimetre
-        or two where the closest features of two convex pieces switch.
-    """
-
-    window: int = 200
-    min_gain: float = 0.01
-    max_iterations: int = 1500
-    stuck_iterations: int = 25
-    max_penetration: float = 0.001
-
-    @classmethod
-    def from_dict(cls, data: dict | None) -> "StopRule":
-        """A stop rule from a scenario's ``controller.stop_rule`` mapping (missing keys: defaults)."""
-        from topo_drake.control.controllers import _known_keys
-
-        return cls(**_known_keys(cls, data or {}, "stop_rule keys"))
+__all__ = ["ControlRun", "GraspDiagram", "StopRule"]
 
 
 @dataclass
 class ControlRun:
     """Result of one controller run: final q (nq,) (the last iterate within the penetration
-    tolerance), iterations, stop reason, windings (n, l) up to that iterate, seconds."""
+    tolerance), its control iteration ``index``, iterations run, stop reason, windings (index+1, l)
+    (turns) up to that iterate, seconds."""
 
     q: np.ndarray
     iterations: int
     reason: str
     windings: np.ndarray
     seconds: float
+    index: int = 0
 
 
 class GraspDiagram:
@@ -70,42 +55,39 @@ class GraspDiagram:
 
     Args:
         object_mesh: trimesh.Trimesh of the object (world coordinates, metres).
-        hand: hand registry name. controller: "diffik" or "jt".
-        params: ControllerParams (default: the scenario's ``controller.params``).
+        hand: hand registry name (default: the scenario's). controller: "diffik" or "jt".
+        params: ControllerParams (default: the scenario's ``controller``).
         decomposition: precomputed convex decomposition.
-        scenario: systems/ scenario name or path (default: the hand's); its ``controller``
-            section gives the default
-            gains and stop rule, its ``planner`` section the approach planner's options.
-        meshcat: add a Meshcat visualizer.
+        scenario: a Scenario, a built-in scenario name or a YAML path (default: the hand's); it gives the default
+            gains, the stop rule, the task map's signed-distance support and the planner options.
+        meshcat: add a Meshcat visualizer (True starts a server, or pass a Meshcat).
+        meshcat_params: that visualizer's MeshcatVisualizerParams (publish period etc.).
     """
 
-    def __init__(self, object_mesh, hand: str = "barrett", controller: str = "diffik",
+    def __init__(self, object_mesh, hand: str | None = None, controller: str = "diffik",
                  params: ControllerParams | None = None, decomposition=None,
-                 scenario: str | None = None, meshcat: bool = False):
+                 scenario=None, meshcat=False, meshcat_params=None):
         builder = DiagramBuilder()
+        scenario = load_scenario(scenario_for(hand, scenario))
         self.scene = HandScene(object_mesh, scenario, hand=hand, decomposition=decomposition,
-                               builder=builder, connect_plant_poses=False, meshcat=meshcat)
-        config = self.scene.scenario.controller or {}
-        if params is None:
-            params = ControllerParams.from_dict(config.get("params"))
-        self.stop_rule = StopRule.from_dict(config.get("stop_rule"))
-        self.planner_options = dict(self.scene.scenario.planner or {})
-        plant, sg = self.scene.plant, self.scene.scene_graph
-        to_pose = builder.AddSystem(MultibodyPositionToGeometryPose(plant))
-        to_pose.set_name("position_to_geometry_pose")
-        builder.Connect(to_pose.get_output_port(), sg.get_source_pose_port(plant.get_source_id()))
-        self.task_map = builder.AddSystem(TopologyTaskMap(self.scene))
+                               builder=builder, meshcat=meshcat, meshcat_params=meshcat_params)
+        self.scenario = scenario
+        params = (params if params is not None else scenario.controller).check()
+        self.stop_rule = scenario.stop_rule
+        self.planner_options = scenario.planner.to_kwargs()
+        sg = self.scene.scene_graph
+        support = scenario.signed_distance
+        self.task_map = builder.AddSystem(TopologyTaskMap(self.scene, d0=support.collision_distance,
+                                                          safety_distance=support.safety_distance))
         self.controller = builder.AddSystem(make_controller(controller, self.scene, params))
         q_out = self.controller.GetOutputPort("hand_positions")
-        builder.Connect(q_out, to_pose.get_input_port())
+        builder.Connect(q_out, self.scene.get_positions_input_port())
         builder.Connect(q_out, self.task_map.GetInputPort("hand_positions"))
         builder.Connect(sg.get_query_output_port(), self.task_map.GetInputPort("query_object"))
-        builder.Connect(self.task_map.GetOutputPort("task_coordinates"),
-                        self.controller.GetInputPort("task_coordinates"))
-        builder.Connect(self.task_map.GetOutputPort("task_jacobian"),
-                        self.controller.GetInputPort("task_jacobian"))
-        builder.Connect(self.task_map.GetOutputPort("collision_pairs"),
-                        self.controller.GetInputPort("collision_pairs"))
+        for name in ("task_coordinates", "task_jacobian", "collision_pairs"):
+            builder.Connect(self.task_map.GetOutputPort(name), self.controller.GetInputPort(name))
+        self.q_logger = LogVectorOutput(q_out, builder, params.period)
+        self.q_logger.set_name("control_iterates")
         self.diagram = builder.Build()
         self.diagram.set_name("topology_grasp_diagram")
         self.simulator = Simulator(self.diagram)
@@ -153,28 +135,19 @@ class GraspDiagram:
         self.context.SetTime(0.0)
         self.set_q(q0)
         self.task_map.set_target(self.task_map_context, target)
+        self.q_logger.FindMutableLog(self.context).Clear()
         l = self.task_map.num_windings
         gamma_port = self.task_map.GetOutputPort("task_coordinates")
         distance_port = self.task_map.GetOutputPort("min_distance")
-        history: list[np.ndarray] = []
-        state = {"reason": "iteration cap", "stuck": 0, "safe": np.asarray(q0, dtype=np.float64).copy(),
-                 "safe_index": 0}
+        stop = StopMonitor(rule)
+        controller, ctx, tm_ctx = self.controller, self.controller_context, self.task_map_context
 
         def monitor(root_context):
-            history.append(gamma_port.Eval(self.task_map_context)[:l].copy())
-            if distance_port.Eval(self.task_map_context)[0] >= -rule.max_penetration:
-                state["safe"] = self.controller.get_q(self.controller_context)
-                state["safe_index"] = len(history) - 1
-            n = self.controller.iterations(self.controller_context)
-            if n == 0:
-                return EventStatus.Succeeded()
-            state["stuck"] = 0 if self.controller.last_step_ok(self.controller_context) else state["stuck"] + 1
-            if state["stuck"] >= rule.stuck_iterations:
-                state["reason"] = "stuck"
-                return EventStatus.ReachedTermination(self.controller, "stuck")
-            if len(history) > rule.window and np.max(history[-1] - history[-1 - rule.window]) < rule.min_gain:
-                state["reason"] = "converged"
-                return EventStatus.ReachedTermination(self.controller, "converged")
+            if controller.iterations(ctx) < stop.count:
+                return EventStatus.Succeeded()  # a step without a control update (e.g. a publish)
+            record = gamma_port.Eval(tm_ctx)[:l], distance_port.Eval(tm_ctx)[0], controller.last_step_ok(ctx)
+            if stop.add(*record):
+                return EventStatus.ReachedTermination(controller, stop.reason)
             return EventStatus.Succeeded()
 
         self.simulator.set_monitor(monitor)
@@ -183,6 +156,12 @@ class GraspDiagram:
             self.simulator.AdvanceTo(rule.max_iterations * self.controller.params.period)
         finally:
             self.simulator.clear_monitor()
-        return ControlRun(q=state["safe"], iterations=self.controller.iterations(self.controller_context),
-                          reason=state["reason"], windings=np.array(history[: state["safe_index"] + 1]),
-                          seconds=time.perf_counter() - t0)
+        windings = stop.windings
+        return ControlRun(q=self.control_iterates()[stop.safe_index].copy(),
+                          iterations=controller.iterations(ctx),
+                          reason=stop.reason, windings=windings[: stop.safe_index + 1],
+                          seconds=time.perf_counter() - t0, index=stop.safe_index)
+
+    def control_iterates(self) -> np.ndarray:
+        """(n, nq) plant positions of the last run's control iterations (row k: after update k)."""
+        return self.q_logger.FindLog(self.context).data().T

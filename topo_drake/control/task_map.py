@@ -17,7 +17,7 @@ T_i), and a hand with control curves alpha_1..alpha_l:
   M_i along V_i1, i.e. |V_i2 . (x_palm - M_i)| (smoothed like d); for a hand whose start
   axis is V_i2 (``Hand.start_axis``), the line along V_i2 and |V_i1 . (x_palm - M_i)|.
 
-(DESIGN.md: the paper's sentence swapping d and c is a typo; these are the definitions.)
+(The paper's sentence that swaps d and c is a typo; these are the definitions.)
 
 The Jacobian J_Gamma (l+3, 6+nu) is taken with respect to the reduced coordinates
 p = (palm pose, u) in the tangent ordering of ``topo_drake.scene``.
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import QueryObject
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex, ValueProducer
 
 from topo_drake.errors import GeometryError
 from topo_drake.invariants import winding_number_gradient
@@ -57,12 +57,12 @@ class SegmentTarget:
         return np.concatenate([self.M, self.T, self.V1, self.V2]).astype(np.float64)
 
     @classmethod
-    def from_vector(cls, x) -> "SegmentTarget":
+    def from_vector(cls, x) -> SegmentTarget:
         x = np.asarray(x, dtype=np.float64)
         return cls(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(), x[9:12].copy())
 
     @classmethod
-    def from_frames(cls, frames, i: int) -> "SegmentTarget":
+    def from_frames(cls, frames, i: int) -> SegmentTarget:
         """Segment i of a ``SegmentFrames`` (arrays M, T, V1, V2 of shape (s, 3))."""
         return cls(np.asarray(frames.M[i], float), np.asarray(frames.T[i], float),
                    np.asarray(frames.V1[i], float), np.asarray(frames.V2[i], float))
@@ -150,44 +150,75 @@ def distinct_vertices(hand) -> np.ndarray:
     return np.sort(first)
 
 
+@dataclass
+class _Evaluation:
+    """The task map's cache value, one per system context: a scratch plant context for the
+    kinematics at q, and the last (Gamma, J_Gamma, SignedDistanceResult)."""
+
+    plant_context: object
+    result: tuple | None = None
+
+
 class TopologyTaskMap(LeafSystem):
     """Drake system: hand positions q and SceneGraph's query object -> Gamma(p), J_Gamma(p).
 
     Input ports:
-        ``hand_positions``: plant positions q (nq,).
-        ``query_object``: SceneGraph QueryObject (abstract).
+        ``hand_positions``: plant positions q (nq,): quaternion wxyz and position (m) of the
+            palm, then the joint angles (rad). SceneGraph's geometry poses must be those of the
+            same q (``HandScene.get_positions_input_port``).
+        ``query_object``: SceneGraph QueryObject (abstract), for the signed distances.
     Output ports:
-        ``task_coordinates``: Gamma (l+3,) = (w_1..w_l, d, c, r).
-        ``task_jacobian``: J_Gamma (l+3, 6+nu) numpy array (abstract).
-        ``min_distance``: (1,) smallest hand-object signed distance (m; 2 cm if none closer).
-        ``collision_pairs``: (distances (K,), Jacobian rows (K, 6+nu)) of the hand-object pairs
-            within 2 cm (abstract), for the controllers' collision-safety filter.
-    Numeric parameter: the segment frame [M, T, V1, V2] (12,), set with ``set_target`` so that
-    one diagram serves every segment. The system keeps its own plant context (created once).
+        ``task_coordinates``: Gamma (l+3,) = (w_1..w_l (turns), d (m), c (1), r (m)).
+        ``task_jacobian``: J_Gamma (l+3, 6+nu) numpy array (abstract), per reduced tangent
+            coordinate (rad, m, rad).
+        ``min_distance``: (1,) smallest hand-object signed distance (m; ``safety_distance`` if
+            none is closer).
+        ``collision_pairs``: (distances (K,) m, Jacobian rows (K, 6+nu)) of the hand-object pairs
+            within ``safety_distance`` (abstract), for the controllers' collision-safety filter.
+    Numeric parameter: the segment frame [M (m), T, V1, V2] (12,), set with ``set_target`` so
+    that one diagram serves every segment.
+
+    Every output comes from one cache entry whose prerequisites are the two inputs and the
+    parameter, so each context (and each change of q, of the geometry, or of the target)
+    gets its own fresh evaluation; the scratch plant context lives in that cache entry.
+
+    Args:
+        scene: the ``HandScene`` (its plant, hand and geometry index).
+        target: the initial segment frame (default zeros: set one before evaluating).
+        d0: support (m) of the collision potential c.
+        safety_distance: pairs within this distance (m) go to ``collision_pairs``.
     """
 
-    def __init__(self, scene, target: SegmentTarget | None = None, d0: float = COLLISION_DISTANCE):
+    def __init__(self, scene, target: SegmentTarget | None = None, d0: float = COLLISION_DISTANCE,
+                 safety_distance: float = SAFETY_DISTANCE):
         super().__init__()
         self.set_name("topology_task_map")
         self._scene = scene
         self._d0 = float(d0)
+        self._safety = float(safety_distance)
         self._l = len(scene.hand.control_curves)
-        self._plant_context = scene.plant.CreateDefaultContext()
-        self._memo_key = None
-        self._memo = None
         nq = scene.plant.num_positions()
-        self.DeclareVectorInputPort("hand_positions", nq)
-        self.DeclareAbstractInputPort("query_object", AbstractValue.Make(QueryObject()))
+        q_port = self.DeclareVectorInputPort("hand_positions", nq)
+        qo_port = self.DeclareAbstractInputPort("query_object", AbstractValue.Make(QueryObject()))
         default = target.to_vector() if target is not None else np.zeros(12)
         self._target_index = self.DeclareNumericParameter(BasicVector(default))
+        def allocate():  # one scratch plant context per context of this system
+            return AbstractValue.Make(_Evaluation(scene.plant.CreateDefaultContext()))
+
+        self._cache = self.DeclareCacheEntry(
+            "topology task map evaluation", ValueProducer(allocate=allocate, calc=self._calc_evaluation),
+            {self.input_port_ticket(q_port.get_index()), self.input_port_ticket(qo_port.get_index()),
+             self.numeric_parameter_ticket(NumericParameterIndex(self._target_index))})
         n_t = scene.hand.n_tangent
-        self.DeclareVectorOutputPort("task_coordinates", self._l + 3, self._calc_gamma)
+        self.DeclareVectorOutputPort("task_coordinates", self._l + 3, self._calc_gamma,
+                                     {self._cache.ticket()})
         self.DeclareAbstractOutputPort(
-            "task_jacobian", lambda: AbstractValue.Make(np.zeros((self._l + 3, n_t))), self._calc_jacobian)
-        self.DeclareVectorOutputPort("min_distance", 1, self._calc_min_distance)
+            "task_jacobian", lambda: AbstractValue.Make(np.zeros((self._l + 3, n_t))), self._calc_jacobian,
+            {self._cache.ticket()})
+        self.DeclareVectorOutputPort("min_distance", 1, self._calc_min_distance, {self._cache.ticket()})
         self.DeclareAbstractOutputPort(
             "collision_pairs", lambda: AbstractValue.Make((np.zeros(0), np.zeros((0, n_t)))),
-            self._calc_pairs)
+            self._calc_pairs, {self._cache.ticket()})
 
     @property
     def num_windings(self) -> int:
@@ -198,17 +229,17 @@ class TopologyTaskMap(LeafSystem):
         """Set the segment frame in this system's context (no rebuild)."""
         context.get_mutable_numeric_parameter(self._target_index).SetFromVector(target.to_vector())
 
-    def _evaluate(self, context):
+    def _calc_evaluation(self, context, value) -> None:
+        ev = value.get_mutable_value()
         q = self.get_input_port(0).Eval(context)
-        params = context.get_numeric_parameter(self._target_index).get_value()
-        key = (q.tobytes(), params.tobytes())
-        if key != self._memo_key:
-            self._scene.plant.SetPositions(self._plant_context, q)
-            qo = self.get_input_port(1).Eval(context)
-            self._memo = evaluate_task_map(self._scene, SegmentTarget.from_vector(params),
-                                           self._plant_context, qo, self._d0)
-            self._memo_key = key
-        return self._memo
+        self._scene.plant.SetPositions(ev.plant_context, q)
+        target = SegmentTarget.from_vector(context.get_numeric_parameter(self._target_index).get_value())
+        query_object = self.get_input_port(1).Eval(context)
+        ev.result = evaluate_task_map(self._scene, target, ev.plant_context, query_object, self._d0,
+                                      self._safety)
+
+    def _evaluate(self, context):
+        return self._cache.Eval(context).result
 
     def _calc_gamma(self, context, output):
         output.SetFromVector(self._evaluate(context)[0])
@@ -217,7 +248,7 @@ class TopologyTaskMap(LeafSystem):
         output.set_value(self._evaluate(context)[1])
 
     def _calc_min_distance(self, context, output):
-        output.SetFromVector([min(self._evaluate(context)[2].min_distance, SAFETY_DISTANCE)])
+        output.SetFromVector([min(self._evaluate(context)[2].min_distance, self._safety)])
 
     def _calc_pairs(self, context, output):
         sd = self._evaluate(context)[2]

@@ -177,7 +177,7 @@ def load_object(data: dict, grasps_path="grasps file"):
     mesh = cloud.mesh
     if mesh is None:
         mesh = filtered_delaunay(cloud.points, float(o["epsilon"])).boundary_surface()
-    return mesh, convex_decomposition(mesh, load_scenario(scenario).object.get("vhacd")), scenario
+    return mesh, convex_decomposition(mesh, load_scenario(scenario).object.vhacd), scenario
 
 
 def cmd_verify(args) -> int:

@@ -82,7 +82,6 @@ def build_hold_plant(
     )
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import (
-        LoadModelDirectivesFromString,
         Parser,
         ProcessModelDirectives,
     )
@@ -109,7 +108,7 @@ def build_hold_plant(
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = Parser(plant, scene_graph)
     configure_package_map(parser.package_map())
-    ProcessModelDirectives(LoadModelDirectivesFromString(sc.directives_yaml), plant, parser)
+    ProcessModelDirectives(sc.model_directives(), plant, parser)
     hand_instance = plant.GetModelInstanceByName(sc.hand_model_instance)
     palm = plant.GetBodyByName(hand.palm_body, hand_instance)
     plant.WeldFrames(plant.world_frame(), palm.body_frame(), RigidTransform())

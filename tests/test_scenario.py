@@ -1,0 +1,57 @@
+"""Scenario files through the real command line: a user's own scenario runs, and a mistyped
+key is one line naming the key and the file, exit status 2."""
+
+import json
+import subprocess
+import sys
+from importlib import resources
+
+import pytest
+
+pytest.importorskip("pydrake")
+
+
+def run_cli(*args, timeout=600):
+    proc = subprocess.run([sys.executable, "-m", "topo_drake.cli", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def _barrett_text() -> str:
+    return (resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
+
+
+@pytest.mark.parametrize("extra, key", [
+    ("  stop_rule:\n    windw: 3\n", "scenario.stop_rule.windw"),
+    ("  controler:\n    delta: 0.5\n", "scenario.controler"),
+])
+def test_mistyped_key_is_one_line_error(tmp_path, extra, key):
+    path = tmp_path / "mine.yaml"
+    path.write_text(_barrett_text() + extra)
+    code, out, err = run_cli("grasp", "torus", "--scenario", path, "--out", tmp_path / "out")
+    assert code == 2
+    assert err == f"topo-drake: error: scenario file {path}: unknown key {key}\n"
+    assert not (tmp_path / "out" / "grasps.json").exists()
+
+
+def test_unknown_scenario_name_is_one_line_error(tmp_path):
+    code, out, err = run_cli("grasp", "torus", "--scenario", "nope", "--out", tmp_path / "out")
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("topo-drake: error: unknown scenario 'nope'; available: barrett")
+
+
+def test_users_scenario_runs_and_is_recorded(tmp_path):
+    """A scenario with a short stop rule: every run stops within its cap, and grasps.json
+    records the whole scenario (defaults included), loadable again."""
+    from topo_drake.scenario import scenario_from_dict
+
+    path = tmp_path / "short.yaml"
+    path.write_text(_barrett_text() + "  stop_rule:\n    max_iterations: 60\n    window: 30\n")
+    code, out, err = run_cli("grasp", "torus", "--scenario", path, "--approach", "straight", "--workers", "1",
+                             "--no-figures", "--out", tmp_path / "out")
+    assert code == 0, err
+    data = json.loads((tmp_path / "out" / "grasps.json").read_text())
+    assert data["scenario"]["name"] == "short" and data["scenario"]["stop_rule"]["max_iterations"] == 60
+    assert data["scenario"]["controller"]["delta"] == 0.8  # a default, recorded too
+    assert data["hypotheses"] and all(h["iterations"] <= 60 for h in data["hypotheses"])
+    assert scenario_from_dict(data["scenario"]).stop_rule.window == 30

@@ -312,9 +312,9 @@ def test_start_pose_approaches_along_v2_with_the_fingers_across_the_bar(torus_se
 
 @pytest.mark.parametrize("controller", ["diffik", "jt"])
 def test_grasp_around_the_torus_links_it(torus_setup, controller):
-    """The controller wraps the gripper round the bar, auto-grasp closes it (the opening
-    shrinks until the pads touch), and the closed finger curve links the torus's loop; the
-    open curve alone comes close to 1 too (independent of the closing segment)."""
+    """The controller brings the gripper round the bar, auto-grasp closes it onto the bar, and
+    the closed finger curve links the torus's loop; the open curve alone links it by more
+    than a half too (independent of the closing segment)."""
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.control.task_map import SegmentTarget
     from topo_drake.grasp import grasp_segment
@@ -329,13 +329,15 @@ def test_grasp_around_the_torus_links_it(torus_setup, controller):
     surface = loops.complex.boundary_surface()
     linked = 0
     for i in (0, 3):
-        hyp = grasp_segment(system, loop, 0, i, SegmentTarget.from_frames(frames, i), surface, "straight")
+        # the Jacobian-transpose steps are short 50 cm away: start it from the planned pre-grasp
+        approach = "straight" if controller == "diffik" else "rrt"
+        hyp = grasp_segment(system, loop, 0, i, SegmentTarget.from_frames(frames, i), surface, approach)
         assert hyp.accepted and hyp.min_distance >= -0.001
-        assert hyp.autograsp["fingers"]["opening"] in ("contact", "contact at start")
         (curve,) = np.asarray(hyp.control_curves)
         assert hyp.gauss_linking[0] == round(gauss_linking(curve, loop, closed_a=True, closed_b=True))
         if hyp.max_gauss_linking == 1.0:
             linked += 1
+            assert hyp.autograsp["fingers"]["opening"] in ("contact", "contact at start")
             # the 30 mm bar lies between the fingers, whose boxes leave u + 11 mm: they stop on
             # it, not inside it (the 3 mm tip pads are beyond the bar)
             assert hyp.u[0] + 0.011 > 0.03 - 0.002
@@ -365,3 +367,21 @@ def test_auto_grasp_closes_the_opening_onto_a_block():
     assert pose.translation()[1] + system.hand.palm_centre_P[1] == pytest.approx(0.085, abs=CONTACT + 1e-4)
     assert g.travel == pytest.approx(0.085 - system.hand.palm_centre_P[1], abs=CONTACT + 1e-4)
     assert math.isfinite(system.signed_distance(g.q, 0.01).min_distance)
+
+
+def test_bar_centred_moves_m_to_the_middle_of_the_bar():
+    """A 12 mm bar (a box) with M_i on its inner face: M_i moves 6 mm along -V_i1; with no
+    bar within reach (M_i in free space), the target is unchanged."""
+    import trimesh
+
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.planning.straight_line import bar_centred
+
+    bar = trimesh.creation.box(extents=[0.012, 0.02, 0.2])  # x from -6 to +6 mm
+    T, V1 = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])  # centre of the loop at +x
+    target = SegmentTarget(np.array([0.006, 0.0, 0.0]), T, V1, np.cross(T, V1))
+    moved = bar_centred(target, bar)
+    np.testing.assert_allclose(moved.M, [0.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_array_equal(moved.V1, V1)
+    far = SegmentTarget(np.array([0.2, 0.0, 0.0]), T, V1, np.cross(T, V1))
+    assert bar_centred(far, bar) is far

@@ -210,6 +210,10 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
     from topo_drake.poses import pose_to_list
 
     t0 = time.perf_counter()
+    if system.hand.centre_on_bar:
+        from topo_drake.planning.straight_line import bar_centred
+
+        target = bar_centred(target, surface)
     q0, w0 = initial_configuration(system, target)
     hyp = GraspHypothesis(loop=k, segment=i, approach=approach, accepted=False,
                           start_pose=pose_to_list(system.scene.pose_u_from(q0)[0]),

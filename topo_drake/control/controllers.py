@@ -48,7 +48,9 @@ class ControllerParams:
         gain_winding, gain_plane, gain_collision, gain_approach: K for w, d, c, r (1/s).
         max_speed: palm translational speed limit (m/s).
         max_angular_speed: palm angular speed limit (rad/s).
-        max_finger_speed: |u_dot| limit (rad/s); None takes the hand's own limits.
+        max_finger_speed: |u_dot| limit (rad/s, or m/s for a prismatic u); None takes the
+            hand's own limits; 0 holds u at its start value (the safety filter then moves only
+            the palm).
         alpha: Jacobian-transpose step size (Eq. 4).
         lever: length (m) that makes rotations and joint angles commensurate with
             translations in the Jacobian-transpose step: dp = alpha W J^T K e with
@@ -124,6 +126,9 @@ class TopologyController(LeafSystem):
         self._info_index = self.DeclareDiscreteState(2)
         self.DeclareStateOutputPort("hand_positions", self._q_index)
         self.DeclarePeriodicDiscreteUpdateEvent(self.params.period, 0.0, self._update)
+        # coordinates of u whose speed limit is 0 stay where they are (a gripper that keeps
+        # its pre-shape opening while the palm moves; auto-grasp closes it afterwards)
+        self._moving = np.r_[np.ones(6), (self.params.finger_speed(scene.hand) > 0).astype(float)]
 
     def set_state(self, context, q) -> None:
         """Set the configuration q (nq,) and reset the iteration counter."""
@@ -145,7 +150,8 @@ class TopologyController(LeafSystem):
         J = self.get_input_port(1).Eval(context)
         u = self.scene.pose_u_from(q)[1]
         dp, ok = self.step(gamma, J, u)
-        dp = self.safe_step(dp, *self.get_input_port(2).Eval(context))
+        distances, rows = self.get_input_port(2).Eval(context)
+        dp = self.safe_step(dp * self._moving, distances, rows * self._moving)
         discrete_state.get_mutable_vector(self._q_index).SetFromVector(
             self.scene.integrate_q(q, dp, self.params.period))
         n = context.get_discrete_state(self._info_index).get_value()[0]
@@ -191,7 +197,8 @@ class TopologyController(LeafSystem):
             scale = min(scale, p.max_angular_speed / w)
         if v > p.max_speed:
             scale = min(scale, p.max_speed / v)
-        ratio = np.abs(dp[6:]) / p.finger_speed(hand)
+        limit = p.finger_speed(hand)
+        ratio = np.abs(dp[6:]) / np.where(limit > 0, limit, np.inf)
         if ratio.max(initial=0.0) > 1.0:
             scale = min(scale, 1.0 / ratio.max())
         return dp * scale

@@ -71,6 +71,9 @@ class Hand:
             closed by the gap its fingers close, so its linking with the loop is the integer
             linking number. The task map's windings always use the open curve (a closed
             curve's winding is an integer, with no gradient to follow). Default False.
+        centre_on_bar: move each grasp target M_i from the bar's inner face (where the shortest
+            loop runs) to the bar's middle before the start pose (a parallel gripper
+            straddles the bar, so it must be centred on it); default False.
         start_axis: the segment-frame axis the approach axis takes at the start pose: "V1"
             (default, the paper's: from outside the loop towards its centre, the fingers
             spread across the loop's plane) or "V2" (along the loop plane's normal, the fingers
@@ -106,6 +109,7 @@ class Hand:
     scenario: str | None = None
     min_loop_diameter: float = 0.0
     closed_curves: bool = False
+    centre_on_bar: bool = False
     start_axis: str = "V1"
 
     def __post_init__(self):
@@ -187,6 +191,7 @@ class Hand:
             "scenario": self.scenario,
             "min_loop_diameter": float(self.min_loop_diameter),
             "closed_curves": self.closed_curves,
+            "centre_on_bar": self.centre_on_bar,
             "start_axis": self.start_axis,
         }
 

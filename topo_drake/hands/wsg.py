@@ -95,5 +95,6 @@ def wsg_hand() -> Hand:
         scenario="wsg",
         min_loop_diameter=MIN_LOOP_DIAMETER,
         closed_curves=True,
+        centre_on_bar=True,
         start_axis="V2",
     )

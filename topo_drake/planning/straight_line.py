@@ -80,3 +80,26 @@ def _beyond_own_bar(dist: np.ndarray, exits: np.ndarray) -> np.ndarray:
         return dist[:0]
     k = ends[0]
     return dist[k + 1:] if leaving[k] else dist[k:]
+
+
+def bar_centred(target, mesh, max_thickness: float = 0.04):
+    """The segment frame ``target`` with M_i moved to the middle of the bar the loop runs round.
+
+    The shortest loop runs on the hole's surface, so M_i lies on the inner face of the bar
+    (the side towards the loop's centre, +V_i1). The ray from just inside the hole through M_i
+    along -V_i1 crosses the bar and leaves it at its first exit from the solid (``mesh``
+    triangles facing outwards); M_i moves half that thickness along -V_i1. A hand whose fingers
+    straddle the bar (``Hand.centre_on_bar``) is then centred on it. No exit within
+    ``max_thickness`` (m): ``target`` unchanged.
+    """
+    from dataclasses import replace
+
+    M, d = np.asarray(target.M, float), -np.asarray(target.V1, float)
+    origin = M - OWN_GAP * d
+    hits, _, faces = mesh.ray.intersects_location(origin[None], d[None], multiple_hits=True)
+    hits, faces = np.asarray(hits, float).reshape(-1, 3), np.asarray(faces, int).reshape(-1)
+    dist = (hits - origin) @ d - OWN_GAP
+    exits = dist[(mesh.face_normals[faces] @ d > 0) & (dist > 0.0005) & (dist <= max_thickness)]
+    if not len(exits):
+        return target
+    return replace(target, M=M + 0.5 * float(exits.min()) * d)

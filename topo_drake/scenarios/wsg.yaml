@@ -9,4 +9,6 @@ scenario:
       name: hand
       file: package://drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf
   controller:
-    max_finger_speed: 0.42   # m/s, u (the opening)
+    max_finger_speed: 0.0    # the opening keeps its pre-shape while the palm moves (opening
+                             # it raises the windings far from the bar and sends the fingers
+                             # round the whole handle); auto-grasp closes it

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 
 from topo_drake.errors import ParameterError
 from topo_drake.poses import as_pose, pose_to_list  # noqa: F401 (re-exported)

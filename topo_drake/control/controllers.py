@@ -102,12 +102,30 @@ def task_error(gamma: np.ndarray, l: int, delta: float) -> np.ndarray:
 
 
 class TopologyController(LeafSystem):
-    """Base: state p as plant positions q; subclasses compute the tangent step dp (6+nu).
+    """Base of the topology controllers: the hand configuration is discrete state, updated
+    every ``params.period`` seconds (one control iteration) by the tangent step dp (6+nu) a
+    subclass computes (``step``), filtered by ``safe_step``.
 
-    Input ports: ``task_coordinates`` (l+3,), ``task_jacobian`` (abstract (l+3, 6+nu)),
-    ``collision_pairs`` (abstract (distances (K,), rows (K, 6+nu))).
-    Output port: ``hand_positions`` (nq,) = the state.
-    State: discrete group 0 = q (nq,); group 1 = [iterations, last step status (1 ok, 0 stuck)].
+    .. pydrake_system::
+
+        name: differential_ik_controller | jacobian_transpose_controller
+        input_ports:
+        - task_coordinates
+        - task_jacobian
+        - collision_pairs
+        output_ports:
+        - hand_positions
+
+    Input ports:
+        ``task_coordinates``: Gamma (l+3,) = (w_1..w_l (turns), d (m), c (1), r (m)).
+        ``task_jacobian``: J_Gamma (l+3, 6+nu), abstract numpy array, per reduced tangent
+            coordinate (w (rad/s), v (m/s), u_dot).
+        ``collision_pairs``: abstract (distances (K,) m, Jacobian rows (K, 6+nu)) of the
+            hand-object pairs the safety filter keeps apart.
+    Output port:
+        ``hand_positions``: plant positions q (nq,): palm quaternion wxyz and position (m),
+            joint angles (rad, m for a prismatic joint); the state, so no direct feedthrough.
+    State: discrete group 0 = q (nq,); group 1 = (iterations, last step usable: 1, stuck: 0).
     """
 
     def __init__(self, scene, params: ControllerParams | None = None, name: str = "controller"):
@@ -135,13 +153,12 @@ class TopologyController(LeafSystem):
         context.get_mutable_discrete_state(self._q_index).SetFromVector(np.asarray(q, dtype=np.float64))
         context.get_mutable_discrete_state(self._info_index).SetFromVector([0.0, 1.0])
 
-    def get_q(self, context) -> np.ndarray:
-        return context.get_discrete_state(self._q_index).get_value().copy()
-
     def iterations(self, context) -> int:
+        """Control iterations (periodic updates) since ``set_state``."""
         return int(context.get_discrete_state(self._info_index).get_value()[0])
 
     def last_step_ok(self, context) -> bool:
+        """Whether the last update's step was usable (False: the controller is stuck)."""
         return bool(context.get_discrete_state(self._info_index).get_value()[1] > 0.5)
 
     def _update(self, context, discrete_state):

@@ -11,10 +11,10 @@
 segment parameter to ``target``, then advances a Drake Simulator until the stop rule
 (``topo_drake.control.stop_rule``) ends the run: the windings stop improving (the paper's
 rule: the gain over the last ``window`` = 200 control iterations is below ``min_gain``), the
-controller is stuck, or ``max_iterations``. The rule sees one record per control iteration
-(the controller's own periodic update, counted in its discrete state), however many
-simulator steps a visualizer's publish events add between them; the q of every iteration
-is logged by a ``VectorLogSink`` sampled at the controller's period (``control_iterates``).
+controller is stuck, or ``max_iterations``. The q of every control iteration (the
+controller's own periodic update) is logged by a ``VectorLogSink`` sampled at the
+controller's period (``control_iterates``), and the rule takes one record per logged
+sample, however many simulator steps a visualizer's publish events add between them.
 """
 
 from __future__ import annotations
@@ -58,8 +58,9 @@ class GraspDiagram:
         hand: hand registry name (default: the scenario's). controller: "diffik" or "jt".
         params: ControllerParams (default: the scenario's ``controller``).
         decomposition: precomputed convex decomposition.
-        scenario: a Scenario, a built-in scenario name or a YAML path (default: the hand's); it gives the default
-            gains, the stop rule, the task map's signed-distance support and the planner options.
+        scenario: a Scenario, a built-in scenario name or a YAML path (default: the hand's); it
+            gives the default gains, the stop rule, the task map's signed-distance support and
+            the planner options.
         meshcat: add a Meshcat visualizer (True starts a server, or pass a Meshcat).
         meshcat_params: that visualizer's MeshcatVisualizerParams (publish period etc.).
     """
@@ -135,7 +136,8 @@ class GraspDiagram:
         self.context.SetTime(0.0)
         self.set_q(q0)
         self.task_map.set_target(self.task_map_context, target)
-        self.q_logger.FindMutableLog(self.context).Clear()
+        log = self.q_logger.FindMutableLog(self.context)
+        log.Clear()
         l = self.task_map.num_windings
         gamma_port = self.task_map.GetOutputPort("task_coordinates")
         distance_port = self.task_map.GetOutputPort("min_distance")
@@ -143,8 +145,10 @@ class GraspDiagram:
         controller, ctx, tm_ctx = self.controller, self.controller_context, self.task_map_context
 
         def monitor(root_context):
-            if controller.iterations(ctx) < stop.count:
-                return EventStatus.Succeeded()  # a step without a control update (e.g. a publish)
+            # Record k is taken when the log holds the q of control iteration k (sampled at the
+            # controller's period); other simulator steps (e.g. a visualizer's publish) add none.
+            if log.num_samples() <= stop.count:
+                return EventStatus.Succeeded()
             record = gamma_port.Eval(tm_ctx)[:l], distance_port.Eval(tm_ctx)[0], controller.last_step_ok(ctx)
             if stop.add(*record):
                 return EventStatus.ReachedTermination(controller, stop.reason)

@@ -162,6 +162,18 @@ class _Evaluation:
 class TopologyTaskMap(LeafSystem):
     """Drake system: hand positions q and SceneGraph's query object -> Gamma(p), J_Gamma(p).
 
+    .. pydrake_system::
+
+        name: topology_task_map
+        input_ports:
+        - hand_positions
+        - query_object
+        output_ports:
+        - task_coordinates
+        - task_jacobian
+        - min_distance
+        - collision_pairs
+
     Input ports:
         ``hand_positions``: plant positions q (nq,): quaternion wxyz and position (m) of the
             palm, then the joint angles (rad). SceneGraph's geometry poses must be those of the

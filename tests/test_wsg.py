@@ -187,15 +187,14 @@ def test_fingertips_over_the_opening_range_match_the_sdf(sdf, scene):
 
 def test_pad_gap_and_min_loop_diameter_from_the_sdf(sdf, scene):
     """The tip pads (small spheres) stand proud of the finger boxes on the inner side: the pad
-    gap is u + 5 mm, and the finger is 15 mm thick with them; the minimum loop adds the
-    controller's 1.5 mm clearance on both sides."""
+    gap is u + 5 mm, and the finger is 15 mm thick with them: the minimum loop."""
     hand = scene.hand
     size_f, c_f = sdf.box("right_finger")
     spheres = sdf.spheres("right_finger")
     inner = min(p[0] - r for p, r in spheres)  # innermost pad surface, finger frame x
     thickness = (c_f[0] + size_f[0] / 2) - inner
     assert thickness == pytest.approx(0.015)
-    assert hand.min_loop_diameter == pytest.approx(thickness + 2 * 0.0015)
+    assert hand.min_loop_diameter == pytest.approx(thickness)
     for u in (0.0, 0.05):
         gap = (
             sdf.point_in_palm("right_finger", np.array([inner, 0, 0]), u / 2)[0]

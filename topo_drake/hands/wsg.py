@@ -47,10 +47,11 @@ TRAVEL = 0.055  # each finger's joint range (m)
 OPENING_MAX = 2 * TRAVEL
 #: The gripper's top speed: 420 mm/s of opening (Schunk's data sheet for the WSG 50).
 OPENING_SPEED = 0.42
-#: The finger thickness in the closing direction, tip pads included (15 mm), plus the safety
-#: filter's 1.5 mm clearance on both sides: a loop must be at least this wide for one finger
-#: to pass through it beside the bar.
-MIN_LOOP_DIAMETER = FINGER_THICKNESS / 2 + PAD_INSET + 2 * 0.0015
+#: A loop must leave room for one finger beside the bar: the finger is 15 mm thick in the
+#: closing direction with its tip pads. No clearance is added: a loop's inner diameter is
+#: measured from its vertex centroid on a loop that runs on the hole's surface, a lower bound
+#: of the hole's free width (the real YCB mug's handle gives 15-20 mm, its hole is 22 mm).
+MIN_LOOP_DIAMETER = FINGER_THICKNESS / 2 + PAD_INSET
 
 JOINTS = ("left_finger_sliding_joint", "right_finger_sliding_joint")
 

@@ -384,3 +384,20 @@ def test_bar_centred_moves_m_to_the_middle_of_the_bar():
     np.testing.assert_array_equal(moved.V1, V1)
     far = SegmentTarget(np.array([0.2, 0.0, 0.0]), T, V1, np.cross(T, V1))
     assert bar_centred(far, bar) is far
+
+
+def test_experiments_take_several_hands():
+    from topo_drake.experiments import ExperimentConfig
+
+    config = ExperimentConfig(hand="barrett,wsg")
+    assert config.hands == ("barrett", "wsg")
+    assert config.for_hand("wsg").hand == "wsg" and config.for_hand("wsg").hands == ("wsg",)
+    assert ExperimentConfig().hands == ("barrett",)
+    proc = subprocess.run(
+        [sys.executable, "-m", "topo_drake.cli", "experiment", "objects", "--hand", "barrett,shadow"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr == "topo-drake: error: unknown hand 'shadow'; available: barrett, wsg\n"

@@ -435,6 +435,8 @@ def add_experiment_parser(subparsers, parents=None):
         if action.dest == "approach":
             action.default = None
             action.help = "only this approach mode (default: objects every available mode, the others straight)"
+        if action.dest == "hand":
+            action.help = "hand model, or several comma-separated (barrett,wsg: a row per hand; default barrett)"
     from topo_drake.verify.command import add_verify_options
 
     add_verify_options(p, flag=True)
@@ -449,10 +451,10 @@ def config_from_args(args):
     if getattr(args, "check_exact", False):
         log.warning("note: --check-exact is ignored by the experiments")
     hand = getattr(args, "hand", None) or "barrett"
-    if hand != "barrett":
-        from topo_drake.hands import get_hand
+    from topo_drake.hands import get_hand
 
-        get_hand(hand)
+    for name in hand.split(","):  # one hand or several, comma-separated (a row per hand)
+        get_hand(name.strip())
     return ExperimentConfig(
         quick=args.quick, seed=args.seed, workers=args.workers, controller=args.controller, hand=hand,
         approaches=(args.approach,) if args.approach else None, segment_length=args.segment_length,

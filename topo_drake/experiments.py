@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import re
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -122,6 +122,15 @@ class ExperimentConfig:
             if bad:
                 raise ParameterError(f"unknown approach {bad[0]!r}; choose one of: {', '.join(APPROACHES)}")
 
+    @property
+    def hands(self) -> tuple[str, ...]:
+        """The hands to run: ``hand`` is one registry name or several, comma-separated."""
+        return tuple(h.strip() for h in str(self.hand).split(",") if h.strip())
+
+    def for_hand(self, hand: str) -> "ExperimentConfig":
+        """This configuration with one hand."""
+        return replace(self, hand=hand)
+
     def segment(self) -> float:
         """Grasp-target spacing (m)."""
         from topo_drake.grasp import MAX_SEGMENT_LENGTH
@@ -184,6 +193,7 @@ class RunRecord:
     seconds: float = 0.0
     note: str = ""
     verification: dict = field(default_factory=dict)
+    hand: str = ""
     result: object = field(default=None, repr=False)
     loops_result: object = field(default=None, repr=False)
     points: object = field(default=None, repr=False)
@@ -270,7 +280,8 @@ def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, a
 
     rec = RunRecord(label=label, object=name, scale=float(scale), approach=approach, n_points=len(points),
                     epsilon=float(loops_result.epsilon), betti=[int(b) for b in loops_result.betti],
-                    loops=_loops_summary(loops_result), loops_result=loops_result, points=points)
+                    loops=_loops_summary(loops_result), loops_result=loops_result, points=points,
+                    hand=config.hand)
     from topo_drake import status
 
     status.say(f"{label}: {len(points)} points, {len(loops_result.graspable_loops)} graspable loop(s), "
@@ -341,19 +352,24 @@ def scale_sweep(config: ExperimentConfig | None = None) -> ExperimentResult:
     noise = 0.0 if config.noise is None else config.noise
     approach = (config.approaches or ("straight",))[0]
     runs, rows = [], []
+    hands = config.hands
     for s in scales:
         cloud = load_points("cup", points=n, noise=noise, seed=config.seed, scale=s)
         loops = find_cloud_loops(cloud.points, config, min_diameter=0.0)
-        r = grasp_run(f"cup_{round(100 * s):03d}", "cup", s, cloud.points, loops, cloud.mesh, approach, config)
-        runs.append(r)
-        diam = ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-"
-        rows.append({"scale": f"{100 * s:.0f} %", "points": r.n_points, "edge limit (cm)": round(100 * r.epsilon, 2),
-                     "loops": len(r.loops), "inner diam. (mm)": diam, **_grasp_columns(r)})
+        for hand in hands:
+            label = f"cup_{round(100 * s):03d}" + (f"_{hand}" if len(hands) > 1 else "")
+            r = grasp_run(label, "cup", s, cloud.points, loops, cloud.mesh, approach, config.for_hand(hand))
+            runs.append(r)
+            diam = ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-"
+            rows.append({"scale": f"{100 * s:.0f} %", **({"hand": hand} if len(hands) > 1 else {}),
+                         "points": r.n_points, "edge limit (cm)": round(100 * r.epsilon, 2),
+                         "loops": len(r.loops), "inner diam. (mm)": diam, **_grasp_columns(r)})
     notes = [
         f"paper: 1 loop at every scale; {PAPER['scale-sweep']['start_poses']} start poses generated, "
         f"{PAPER['scale-sweep']['rejected']} rejected; {PAPER['scale-sweep']['gli']}.",
         "every loop is tried (as the paper); the hand-size filter of `topo-drake grasp` rejects loops whose "
-        f"inner diameter is below {1000 * get_hand(config.hand).min_loop_diameter:.0f} mm ({config.hand}).",
+        "inner diameter is below "
+        + ", ".join(f"{1000 * get_hand(h).min_loop_diameter:.0f} mm ({h})" for h in hands) + ".",
         f"approach {approach}, controller {config.controller}, grasp targets every {100 * config.segment():.1f} cm "
         "along the loop.",
     ]
@@ -374,17 +390,23 @@ def objects_experiment(config: ExperimentConfig | None = None) -> ExperimentResu
     noise = OBJECT_NOISE if config.noise is None else config.noise
     approaches = config.approaches or available_approaches()
     runs, rows = [], []
+    hands = config.hands
     for name in names:
         cloud = load_points(name, points=n, noise=noise, seed=config.seed)
-        loops = find_cloud_loops(cloud.points, config)
-        for approach in approaches:
-            r = grasp_run(f"{name}_{approach}", name, 1.0, cloud.points, loops, cloud.mesh, approach, config)
-            runs.append(r)
-            rows.append({"object": name, "approach": approach, "loops (paper)": PAPER["objects"]["loops"][name],
-                         "loops": f"{r.graspable_loops}/{len(r.loops)}",
-                         "start poses (paper)": PAPER["objects"]["start_poses"][name], **_grasp_columns(r)})
-            # the straight-line test's verdict on the same starts, beside "hypotheses" (accepted by this mode)
-            rows[-1]["straight-line OK"] = "-" if r.accepted_straight is None else r.accepted_straight
+        for hand in hands:
+            hc = config.for_hand(hand)
+            loops = find_cloud_loops(cloud.points, hc)
+            for approach in approaches:
+                label = f"{name}_{approach}" + (f"_{hand}" if len(hands) > 1 else "")
+                r = grasp_run(label, name, 1.0, cloud.points, loops, cloud.mesh, approach, hc)
+                runs.append(r)
+                rows.append({"object": name, **({"hand": hand} if len(hands) > 1 else {}),
+                             "approach": approach, "loops (paper)": PAPER["objects"]["loops"][name],
+                             "loops": f"{r.graspable_loops}/{len(r.loops)}",
+                             "start poses (paper)": PAPER["objects"]["start_poses"][name],
+                             **_grasp_columns(r)})
+                # the straight-line test's verdict on the same starts, beside "hypotheses"
+                rows[-1]["straight-line OK"] = "-" if r.accepted_straight is None else r.accepted_straight
     notes = [f"paper: {PAPER['objects']['gli']}; the chair loses many start poses to obstruction.",
              "loops: graspable/found; start poses: generated (accepted + rejected), as the paper counts them.",
              f"controller {config.controller}, grasp targets every {100 * config.segment():.1f} cm along each loop "
@@ -439,14 +461,18 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
     cases = [("mug_x2.5", MUG_SCALE, None), ("mug_real_size", 1.0, None)]
     if not config.quick:
         cases.append(("mug_real_size_no_filter", 1.0, 0.0))
-    for label, s, md in cases:
+    hands = config.hands
+    for (label, s, md), hand in ((c, h) for h in hands for c in cases):
+        hc = config.for_hand(hand)
+        label = label + (f"_{hand}" if len(hands) > 1 else "")
         camera = s * np.asarray(MUG_CAMERA)
         _, pts, samples = partial_view("ycb_mug", target, camera, s, sigma * s, config.seed)
-        loops = find_cloud_loops(pts, config, min_diameter=md)
-        r = grasp_run(label, "ycb_mug", s, pts, loops, None, approach, config)
+        loops = find_cloud_loops(pts, hc, min_diameter=md)
+        r = grasp_run(label, "ycb_mug", s, pts, loops, None, approach, hc)
         r.note = (r.note + f" (samples before the view: {samples})").strip()
         runs.append(r)
-        rows.append({"run": label, "scale": s, "hand filter": "off" if md == 0.0 else "on", "points": r.n_points,
+        rows.append({"run": label, **({"hand": hand} if len(hands) > 1 else {}), "scale": s,
+                     "hand filter": "off" if md == 0.0 else "on", "points": r.n_points,
                      "edge limit (cm)": round(100 * r.epsilon, 2), "loops": f"{r.graspable_loops}/{len(r.loops)}",
                      "inner diam. (mm)": ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-",
                      "start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
@@ -529,17 +555,19 @@ def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
     if exp.name == "objects":
         for approach in dict.fromkeys(r.approach for r in exp.runs):
             rs = [r for r in exp.runs if r.approach == approach]
-            labels = [r.object for r in rs]
+            labels = [r.object if len({q.hand for q in rs}) == 1 else f"{r.object} {r.hand}" for r in rs]
             written.append(save_figure(plot_start_counts(
                 labels, [r.start_poses for r in rs], [r.rejected for r in rs],
                 [PAPER["objects"]["start_poses"].get(r.object) for r in rs],
                 title=f"start poses, approach {approach} (paper Fig. 9 top)"), out_dir / f"start_counts_{approach}.png"))
+            several = len({r.hand for r in rs}) > 1
             written.append(save_figure(fig.plot_gli_boxplot(
-                {r.object: r.max_gli for r in rs}, title=f"max GLI, approach {approach} (paper Fig. 9 bottom)"),
+                {(f"{r.object} {r.hand}" if several else r.object): r.max_gli for r in rs},
+                title=f"max GLI, approach {approach} (paper Fig. 9 bottom)"),
                 out_dir / f"gli_boxplot_{approach}.png"))
     else:
         labels = [row.get("scale") if exp.name == "scale-sweep" else row["run"] for row in exp.rows]
-        labels = [str(x) for x in labels]
+        labels = [f"{x} {row['hand']}" if "hand" in row else str(x) for x, row in zip(labels, exp.rows)]
         top = "paper Fig. 7 top" if exp.name == "scale-sweep" else "paper Fig. 10"
         written.append(save_figure(plot_start_counts(labels, [r.start_poses for r in exp.runs],
                                                      [r.rejected for r in exp.runs], title=f"start poses ({top})"),

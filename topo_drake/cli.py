@@ -171,8 +171,8 @@ def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--controller", choices=CONTROLLER_NAMES, default="diffik",
                    help="differential IK (default) or the paper's Jacobian transpose")
     g.add_argument("--hand", default=None,
-                   help="hand model: barrett (BarrettHand BH8, default) or wsg (Schunk WSG 50 gripper); "
-                        "default: the scenario's")
+                   help="hand model: barrett (BarrettHand BH8) or wsg (Schunk WSG 50 gripper); "
+                        "default: the scenario's hand (barrett)")
     g.add_argument("--segment-length", type=_float, default=None, metavar="M",
                    help="split loop edges longer than M metres into grasp targets (default 0.015)")
     g.add_argument("--workers", type=_positive_int, default=None,
@@ -346,6 +346,7 @@ def _grasp(args, tx) -> int:
 
     scenario = load_scenario(scenario_for(args.hand, args.scenario))
     hand = get_hand(args.hand if args.hand is not None else scenario.hand)
+    args.hand = hand.name  # the hand the run uses, for the loop limits and the provenance
     json_path = tx.add_file(args.json, "JSON") if args.json else None
     html_path = tx.add_file(args.html, "HTML replay") if args.html else None
     staged = tx.add_folder(out_dir)

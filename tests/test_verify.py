@@ -168,19 +168,35 @@ def test_block_on_flat_palm_held_under_minus_z_only(block):
     assert not full.held and full.left_in == "gravity +x"  # the first direction along the palm
 
 
-@pytest.mark.parametrize("tan_angle, sticks", [(0.3, True), (0.7, False)])
-def test_block_on_tilted_palm_follows_the_friction_cone(block, tan_angle, sticks):
-    """Gravity tilted from -z by atan(tan_angle): the block sticks iff tan_angle < mu = 0.5."""
+@pytest.fixture(scope="module")
+def block_plant(block):
     mesh, dec = block
-    hold = build_hold_plant(mesh, dec.pieces)
+    return build_hold_plant(mesh, dec.pieces)
+
+
+@pytest.mark.parametrize("tan_angle, mu, sticks", [(0.3, 0.5, True), (0.7, 0.5, False), (0.3, 0.05, False)])
+def test_block_on_tilted_palm_follows_the_friction_cone(block_plant, tan_angle, mu, sticks):
+    """Gravity tilted from -z by atan(tan_angle): the block sticks iff tan_angle < mu (the
+    friction set in the context, the plant built once)."""
     c = 9.81 / math.hypot(1.0, tan_angle)
     tilt = Phase("tilted", 0.5, (c * tan_angle, 0.0, -c))
-    res = run_hold(hold, RigidTransform(), FLAT, 0.5, protocol=[Phase("settle", 0.2), tilt])
+    res = run_hold(block_plant, RigidTransform(), FLAT, mu, protocol=[Phase("settle", 0.2), tilt])
     slid = res.final_displacement
     if sticks:
         assert slid < 0.002
-    else:
-        assert slid > 0.05  # about (g sin - mu g cos) t^2 / 2 = 0.28 m/s^2... ~ 0.3 m or off the palm
+    else:  # sliding: (g sin - mu g cos) t^2 / 2 = 0.2 m (0.7, 0.5) or 0.29 m (0.3, 0.05) in 0.5 s
+        assert slid > 0.05
+
+
+def test_hand_model_has_valid_dynamics(block_plant):
+    """Every hand body of the model has a physically valid inertia and every finger joint an
+    effort-limited actuator (the model's SDF drives the PD control)."""
+    plant = block_plant.plant
+    for b in plant.GetBodyIndices(block_plant.hand_instance):
+        body = plant.get_body(b)
+        M = body.CalcSpatialInertiaInBodyFrame(block_plant.plant_context)
+        assert M.IsPhysicallyValid() and body.default_mass() > 0, body.name()
+    assert plant.num_actuated_dofs(block_plant.hand_instance) == len(block_plant.hand.joint_names)
 
 
 def test_protocol_is_the_documented_one():

@@ -1,6 +1,8 @@
 """``topo-drake verify`` and ``grasp --verify``: one-line errors, a verified file end to end."""
 
+import base64
 import json
+import re
 
 import pytest
 
@@ -109,3 +111,18 @@ def test_verify_writes_every_verdict(capsys, tmp_path):
     s = data["summary"]
     assert s["verified"] == 2 and all(s[k] == 0.0 for k in VERDICTS)
     assert all(s[f"auc_{k}"] is None for k in VERDICTS)  # one class only: undefined
+
+
+def test_hold_replay_html(tmp_path):
+    """The hold test of the ball beside the open hand, recorded into one HTML file."""
+    from topo_drake.verify.cases import OPEN, ball_beside_palm
+    from topo_drake.verify.replay import write_hold_replay
+
+    mesh, pieces = ball_beside_palm()
+    hyp = {"loop": 0, "segment": 0, "pose": [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], "u": OPEN.tolist()}
+    path = write_hold_replay(mesh, pieces, hyp, tmp_path / "hold.html")
+    html = path.read_text()
+    assert html.lstrip().lower().startswith("<!doctype html")
+    blobs = [base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", html)]
+    assert any(b"set_animation" in b for b in blobs)  # the recording is inlined
+    assert any(b"object_visual" in b for b in blobs)  # with the object in it

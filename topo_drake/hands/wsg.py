@@ -22,7 +22,16 @@ finger's root on the palm face, the palm centre, the right finger's root, the ri
 fingertip, each a frame on the centre line of its finger box (the SDF has none there, so the
 description declares them as fixed frames that ``HandScene`` adds to the plant). The curve
 lies in P's plane z = 0, and the fingers close along x in that plane: the closing plane
-normal is +z.
+normal is +z. The curve is scored closed (``closed_curves``): the segment across the
+fingertips is the gap the fingers close, so its Gauss linking with a loop is the integer
+linking number (1 when the bar passes between the fingers and nothing else of the loop does).
+The windings the controller follows use the open curve.
+
+How it grasps: it approaches along the loop plane's normal V_i2 (``start_axis``), the fingers
+spread along V_i1, so that one finger passes through the hole beside the bar and the other
+outside it; the grasp target is moved from the bar's inner face to its middle
+(``centre_on_bar``), and the opening keeps its pre-shape (40 mm) while the palm moves (the
+scenario's zero finger speed) until auto-grasp closes it onto the bar.
 """
 
 from __future__ import annotations

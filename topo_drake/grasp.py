@@ -308,8 +308,9 @@ class SegmentWork:
 
 def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: str = APPROACHES[0],
                      seed: int = 0, max_segment_length: float = MAX_SEGMENT_LENGTH,
-                     scenario: str = "barrett") -> SegmentWork:
-    """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``."""
+                     scenario: str = "barrett", decomposition=None) -> SegmentWork:
+    """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``
+    (``decomposition``: the collision mesh's convex pieces when the caller has them)."""
     from topo_drake.collision import convex_decomposition
     from topo_drake.control.task_map import SegmentTarget
     from topo_drake.scenario import load_scenario
@@ -318,7 +319,8 @@ def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: st
     t0 = time.perf_counter()
     surface = loops_result.complex.boundary_surface()
     collision_mesh = mesh if mesh is not None else surface
-    decomposition = convex_decomposition(collision_mesh, load_scenario(scenario).object.vhacd)
+    if decomposition is None:
+        decomposition = convex_decomposition(collision_mesh, load_scenario(scenario).object.vhacd)
     items = []
     loop_vertices = {k: loops_result.loops[k].vertices for k in chosen}
     for k in chosen:
@@ -335,7 +337,7 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
                               progress: bool = False, loops: list[int] | None = None,
                               max_segment_length: float = MAX_SEGMENT_LENGTH, stop_rule=None,
                               meshcat: bool = False, verbose: bool = False,
-                              scenario=None, verify=None) -> GraspResult:
+                              scenario=None, verify=None, decomposition=None) -> GraspResult:
     """Procedure 1 over every graspable loop and its segments.
 
     Args:
@@ -358,6 +360,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
             stop_rule override its ones. The result records the scenario used (``GraspResult.scenario``).
         verify: ``topo_drake.verify.VerifyOptions``: also verify every hypothesis (escape
             search, hold tests) in the same workers, into ``GraspHypothesis.verification``.
+        decomposition: the collision mesh's convex pieces (``ConvexDecomposition``), when the
+            caller has them (default: V-HACD of the collision mesh).
 
     Returns:
         GraspResult with accepted hypotheses and rejected starts, sorted by (loop, segment).
@@ -386,7 +390,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     if not chosen:
         raise NoLoopsError(f"no graspable loop ({len(loops_result.loops)} loops found, none the hand can close around)")
     work = prepare_segments(loops_result, chosen, mesh=mesh, approach=approach, seed=seed,
-                            max_segment_length=max_segment_length, scenario=scenario)
+                            max_segment_length=max_segment_length, scenario=scenario,
+                            decomposition=decomposition)
     items = work.items
     n_workers = 1 if meshcat else max(1, min(workers or default_workers(), len(items)))
     init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface, work.loop_vertices,

@@ -1,0 +1,180 @@
+"""Execution of a pick in physics: the station's discrete plant (SAP) tracks the plan.
+
+``PickCommand`` is a LeafSystem with two output ports, the desired states of the plant's PD
+controllers: ``iiwa_state`` (14,) = [q, q_dot] of the arm's timed trajectory segments
+(approach, straight final approach, lift, then holding still), and ``hand_state`` (16,) =
+[q, q_dot] of the 8 hand joints from the actuated coordinates u(t) (the pre-shape until the
+palm reaches the grasp, then a ramp to the auto-grasp configuration, then the squeeze past
+it, kept until the end). ``execute_pick`` simulates it with a Drake ``Simulator`` and judges
+the pick: the object must end at least ``success_height`` above its start and touch a hand
+link (the plant's contact results).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from topo_drake.cell.station import build_station
+
+
+@dataclass
+class PickPlan:
+    """The arm's timed segments (Drake trajectories of the 7 joints, each starting at its own
+    time 0) in order, and the hand's coordinates: u_open (nu,) during the approach, u_grasp
+    (nu,) the auto-grasp configuration, squeeze (rad) added to the closing coordinates.
+    close_after: index of the segment after which the hand closes (the straight approach)."""
+
+    segments: list
+    u_open: np.ndarray
+    u_grasp: np.ndarray
+    squeeze: float
+    close_after: int
+    close_seconds: float
+    squeeze_seconds: float
+    hold: float
+
+    def times(self) -> list[float]:
+        """Start time (s) of every segment, with the closing inserted after ``close_after``,
+        then the end time."""
+        t, out = 0.0, []
+        for k, seg in enumerate(self.segments):
+            out.append(t)
+            t += seg.end_time()
+            if k == self.close_after:
+                t += self.close_seconds + self.squeeze_seconds
+        out.append(t + self.hold)
+        return out
+
+
+class PickCommand(LeafSystem):
+    """Desired arm and hand states of a ``PickPlan`` at the context's time (stateless)."""
+
+    def __init__(self, plan: PickPlan, hand, hand_permutation):
+        super().__init__()
+        self.plan, self.hand = plan, hand
+        self.perm = np.asarray(hand_permutation, int)  # actuator order -> hand.joint_names index
+        self.starts = plan.times()
+        t_close = self.starts[plan.close_after] + plan.segments[plan.close_after].end_time()
+        self.t_close = t_close
+        self.DeclareVectorOutputPort("iiwa_state", BasicVector(14), self._arm)
+        self.DeclareVectorOutputPort("hand_state", BasicVector(2 * len(self.perm)), self._hand)
+
+    def _arm(self, context, output):
+        t = context.get_time()
+        segs = self.plan.segments
+        k = max(i for i in range(len(segs)) if self.starts[i] <= t or i == 0)
+        seg = segs[k]
+        tau = min(max(t - self.starts[k], 0.0), seg.end_time())
+        q = seg.value(tau).ravel()
+        v = seg.EvalDerivative(tau, 1).ravel() if tau < seg.end_time() else np.zeros(7)
+        output.SetFromVector(np.concatenate([q, v]))
+
+    def u_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(u, u_dot) of the hand at time t."""
+        p = self.plan
+        closing = np.zeros(self.hand.nu)
+        closing[list(self.hand.closing_u)] = p.squeeze
+        target = np.minimum(p.u_grasp + closing, self.hand.u_upper)
+        t1 = self.t_close
+        t2 = t1 + p.close_seconds
+        t3 = t2 + p.squeeze_seconds
+        if t <= t1:
+            return p.u_open.copy(), np.zeros(self.hand.nu)
+        if t <= t2:
+            a = (t - t1) / p.close_seconds
+            return p.u_open + a * (p.u_grasp - p.u_open), (p.u_grasp - p.u_open) / p.close_seconds
+        if t <= t3:
+            a = (t - t2) / p.squeeze_seconds
+            return p.u_grasp + a * (target - p.u_grasp), (target - p.u_grasp) / p.squeeze_seconds
+        return target, np.zeros(self.hand.nu)
+
+    def _hand(self, context, output):
+        u, du = self.u_at(context.get_time())
+        q = self.hand.joint_positions(u)[self.perm]
+        v = (self.hand.coupling @ du)[self.perm]
+        output.SetFromVector(np.concatenate([q, v]))
+
+
+@dataclass
+class Execution:
+    """What happened in physics: success, the object's lift (m), whether it touches the hand
+    at the end, the simulated and wall seconds, the object's height (k,) at sample times (k,)."""
+
+    success: bool
+    lift: float
+    in_hand: bool
+    reason: str
+    sim_seconds: float
+    seconds: float
+    times: list = field(default_factory=list)
+    heights: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"success": self.success, "lift": self.lift, "in_hand": self.in_hand, "reason": self.reason,
+                "sim_seconds": self.sim_seconds, "seconds": self.seconds}
+
+
+def hand_permutation(plant, hand_instance, hand) -> list[int]:
+    """For each hand actuator (in the plant's order), the index of its joint in hand.joint_names."""
+    names = [plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(hand_instance)]
+    return [hand.joint_names.index(n) for n in names]
+
+
+def _touching_hand(plant, context, object_body, hand_instance) -> bool:
+    results = plant.get_contact_results_output_port().Eval(context)
+    hand_bodies = set(int(b) for b in plant.GetBodyIndices(hand_instance))
+    obj = int(object_body.index())
+    for i in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(i)
+        a, b = int(info.bodyA_index()), int(info.bodyB_index())
+        if (a == obj and b in hand_bodies) or (b == obj and a in hand_bodies):
+            return True
+    return False
+
+
+def execute_pick(scenario, object_mesh, pieces, X_WO, plan: PickPlan, physics, hand, perm, *, meshcat=None,
+                 progress=None) -> Execution:
+    """Simulate the pick; ``meshcat``: record it there (the caller publishes the recording).
+
+    perm: ``hand_permutation`` of the plant (the same directives give the same actuator
+    order). progress: optional callable(fraction in [0, 1]) called as simulated time advances.
+    """
+    from topo_drake.hands import get_hand
+
+    hand = get_hand(hand)
+    t0 = time.perf_counter()
+    command = PickCommand(plan, hand, perm)
+    station = build_station(scenario, object_mesh, pieces, X_WO, physics, meshcat=meshcat, command=command)
+    plant = station.plant
+    simulator = Simulator(station.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(plant_context, station.instances["hand"], hand.joint_positions(plan.u_open)[perm])
+    z0 = float(plant.EvalBodyPoseInWorld(plant_context, station.object_body).translation()[2])
+    end = command.starts[-1]
+    recording = None
+    if station.meshcat_visualizer is not None:
+        recording = station.meshcat_visualizer.StartRecording(set_transforms_while_recording=False)
+    simulator.Initialize()
+    times, heights = [], []
+    for t in np.arange(0.25, end + 0.25, 0.25):
+        simulator.AdvanceTo(min(t, end))
+        times.append(float(context.get_time()))
+        heights.append(float(plant.EvalBodyPoseInWorld(plant_context, station.object_body).translation()[2]))
+        if progress is not None:
+            progress(min(t, end) / end)
+    if recording is not None:
+        station.meshcat_visualizer.StopRecording()
+    lift = heights[-1] - z0
+    in_hand = _touching_hand(plant, plant_context, station.object_body, station.instances["hand"])
+    ok = lift >= scenario.execution.success_height and in_hand
+    reason = "" if ok else ("the object is not in the hand at the end" if not in_hand
+                            else f"lifted {lift:.3f} m < {scenario.execution.success_height} m")
+    ex = Execution(ok, float(lift), bool(in_hand), reason, float(end), time.perf_counter() - t0, times, heights)
+    ex.station = station
+    return ex

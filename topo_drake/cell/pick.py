@@ -1,0 +1,385 @@
+"""The pick pipeline: camera -> loops -> hand hypotheses -> reachability -> plan -> execute.
+
+1. The object rests in a seeded stable pose on the table (``station.place_object``); the
+   station renders depth from the first ``views`` cameras (``perception``).
+2. The loops stage (``topo_drake.topology.find_loops``) runs on the segmented points, and
+   the hand-only grasp pipeline (``topo_drake.grasp.generate_grasp_hypotheses``) on the same
+   points, with the table (a slab under the object, top on the fitted table plane) added to
+   the collision geometry of the approach planner and the controller.
+3. Every hypothesis, best Gauss linking first, gets inverse kinematics to its pre-grasp
+   (the grasp pose moved back ``standoff`` along the approach axis, hand open with the
+   hypothesis' spread) and its grasp (``reach.solve_ik``); unreachable ones keep the reason.
+4. The best reachable hypotheses, in turn, are planned (OMPL from home to the pre-grasp, the
+   straight final approach, the straight lift) and timed (Toppra), then executed in physics
+   (``execute``) until one lifts the object or ``attempts`` have been executed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from topo_drake.errors import TopoDrakeError
+
+#: The last metres of the straight final approach are not checked against the seen object:
+#: the hypothesis' palm pose is the auto-grasp's, in contact.
+FREE_END = 0.01
+STAGES = ("scene", "perception", "loops", "hypotheses", "reachability", "planning", "execution")
+
+
+class UnreachableError(TopoDrakeError):
+    """No grasp hypothesis is reachable by the arm (the object is outside its workspace)."""
+
+
+@dataclass
+class Attempt:
+    """One hand hypothesis in the cell: its rank (by max Gauss linking), the hand pipeline's
+    loop, segment, palm pose and u, and what each stage made of it."""
+
+    rank: int
+    loop: int
+    segment: int
+    max_gauss_linking: float
+    pose: list
+    u: list
+    reachable: bool = False
+    reason: str = ""
+    ik_pregrasp: dict = field(default_factory=dict)
+    ik_grasp: dict = field(default_factory=dict)
+    planned: bool = False
+    plan: dict = field(default_factory=dict)
+    executed: bool = False
+    execution: dict = field(default_factory=dict)
+    lifted: bool = False
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+@dataclass
+class PickResult:
+    """Everything one pick did (JSON via ``to_dict``)."""
+
+    object: str
+    scenario: str
+    seed: int
+    views: list
+    object_pose: list
+    cloud: dict
+    loops: int
+    attempts: list
+    success: bool
+    seconds: dict
+    picked: int | None = None
+
+    def counts(self) -> dict:
+        a = self.attempts
+        return {"hypotheses": len(a), "reachable": sum(x.reachable for x in a), "planned": sum(x.planned for x in a),
+                "executed": sum(x.executed for x in a), "lifted": sum(x.lifted for x in a)}
+
+    def table_row(self) -> dict:
+        row = {"object": self.object, "seed": self.seed, **self.counts()}
+        for s in STAGES:
+            row[f"{s} (s)"] = round(self.seconds.get(s, 0.0), 2)
+        row["total (s)"] = round(self.seconds.get("total", 0.0), 2)
+        return row
+
+    def to_dict(self) -> dict:
+        return {"object": self.object, "scenario": self.scenario, "seed": self.seed, "views": self.views,
+                "object_pose": self.object_pose, "cloud": self.cloud, "loops": self.loops,
+                "success": self.success, "picked": self.picked, "summary": self.counts(),
+                "seconds": self.seconds, "attempts": [a.to_dict() for a in self.attempts]}
+
+
+def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03):
+    """Box vertices (8,3) of the table under the points: their x-y extent plus ``margin``,
+    from the fitted table plane's height down by ``thickness`` (m)."""
+    lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
+    centre = points.mean(axis=0)
+    top = -(plane[0] * centre[0] + plane[1] * centre[1] + plane[3]) / plane[2]
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (top - thickness, top)])
+
+
+def _slab_mesh(vertices):
+    import trimesh
+
+    return trimesh.Trimesh(vertices, trimesh.convex.convex_hull(vertices).faces)
+
+
+def load_object_mesh(source: str, scale: float = 1.0):
+    """(name, trimesh) of a built-in object or a mesh file, scaled about its origin.
+
+    InputError for an unknown name, a missing file or a file that holds no surface."""
+    from pathlib import Path
+
+    import trimesh
+
+    from topo_drake import objects
+    from topo_drake.errors import InputError, ParameterError
+
+    if not (np.isfinite(scale) and scale > 0):
+        raise ParameterError(f"--scale must be a positive finite factor, got {scale}")
+    path = Path(source)
+    if str(source) in objects.OBJECTS and not path.exists():
+        mesh, name = objects.get_mesh(str(source)), str(source)
+    elif path.is_file():
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as exc:  # every reader's own failure becomes one line
+            raise InputError(f"cannot read {source}: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc}")
+        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+            raise InputError(f"{source} holds no surface (pick needs a mesh: the object is simulated)")
+        name = path.stem
+    else:
+        raise InputError(f"'{source}' is neither a mesh file nor a built-in object "
+                         f"(built-in: {', '.join(objects.object_names())})")
+    if scale != 1.0:
+        mesh.apply_scale(scale)
+    return name, mesh
+
+
+def pregrasp_pose(X_grasp: RigidTransform, hand, standoff: float) -> RigidTransform:
+    """The grasp palm pose moved back ``standoff`` (m) along the palm's approach axis."""
+    axis = X_grasp.rotation().matrix() @ hand.approach_axis_P
+    return RigidTransform(X_grasp.rotation(), X_grasp.translation() - standoff * axis)
+
+
+def open_preshape(hand, u_grasp) -> np.ndarray:
+    """The approach pre-shape: the closing coordinates at their lower limits (Barrett: the
+    fingers straight along the approach axis, so that the bar the loop runs around can pass
+    between them on a straight approach), the others (Barrett: spread) as in the hypothesis."""
+    u = np.asarray(u_grasp, float).copy()
+    closing = list(hand.closing_u)
+    u[closing] = np.asarray(hand.u_lower, float)[closing]
+    return u
+
+
+def approach_blocked(model, waypoints, u, clearance: float, resolution: float, free_end: float):
+    """The fraction of the straight approach (joint waypoints (k,7), hand at u) where the
+    robot first comes closer than ``clearance`` to the table or the perceived object, or None.
+    The last ``free_end`` fraction is not checked (the grasp ends in contact)."""
+    W = np.asarray(waypoints, float)
+    n = len(W) - 1
+    for i in range(n):
+        a, b = W[i], W[i + 1]
+        m = max(1, int(np.ceil(np.abs(b - a).max() / resolution)))
+        for t in np.arange(0, m) / m:
+            f = (i + t) / n
+            if f > 1.0 - free_end:
+                return None
+            if model.min_distance(a + (b - a) * t, u, cap=clearance) < clearance:
+                return float(f)
+    return None
+
+
+class _Bar:
+    """A tqdm bar over the stages (no-op when disabled)."""
+
+    def __init__(self, enabled: bool, total: int):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="stage", desc="pick", leave=False)
+
+    def stage(self, name: str):
+        if self.bar is not None:
+            self.bar.set_description(f"pick: {name}")
+
+    def step(self, n: float = 1.0):
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, attempts: int = 3, scale: float = 1.0,
+         physics=None, meshcat=None, progress: bool = False, workers: int | None = None,
+         html_path=None) -> PickResult:
+    """Run the pick of a built-in object (or a mesh file) in the cell; see the module doc.
+
+    Args:
+        object_name: a built-in object or a mesh file. scenario: cell scenario name or path.
+        seed: placement, perception subsample, hypotheses and planners. views: cameras fused
+        (1 to the scenario's count). attempts: executions at most. scale: scale of the mesh.
+        physics: ``station.PhysicsSettings``. meshcat: a Meshcat to record the executions in;
+        with ``html_path`` the recording of the successful pick (else of the last executed
+        attempt) is written there.
+
+    Raises:
+        UnreachableError: no hypothesis is reachable. NoLoopsError: nothing to grasp.
+        ParameterError: bad views/attempts.
+    """
+    from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
+    from topo_drake.cell.motion import Clearance, cartesian_path, plan_joint_path, time_parametrize
+    from topo_drake.cell.perception import render_points, segment_object, subsample
+    from topo_drake.cell.reach import PlanningModel, solve_ik
+    from topo_drake.cell.scenario import load_cell_scenario
+    from topo_drake.cell.station import PhysicsSettings, build_station, place_object
+    from topo_drake.collision import ConvexDecomposition, convex_decomposition
+    from topo_drake.errors import ParameterError
+    from topo_drake.grasp import generate_grasp_hypotheses
+    from topo_drake.hands import get_hand
+    from topo_drake.scene import as_pose, load_scenario, pose_to_list
+    from topo_drake.topology import find_loops
+
+    sc = load_cell_scenario(scenario)
+    if not 1 <= int(views) <= len(sc.cameras):
+        raise ParameterError(f"--views must be 1 to {len(sc.cameras)} (the scenario's cameras), got {views}")
+    if int(attempts) < 1:
+        raise ParameterError(f"--attempts must be at least 1, got {attempts}")
+    physics = physics or PhysicsSettings()
+    hand = get_hand(sc.hand)
+    seconds = {s: 0.0 for s in STAGES}
+    t_all = time.perf_counter()
+    bar = _Bar(progress, 4 + int(attempts))
+
+    def lap(stage, t0):
+        seconds[stage] += time.perf_counter() - t0
+        return time.perf_counter()
+
+    t = time.perf_counter()
+    bar.stage("scene")
+    name, mesh = load_object_mesh(object_name, scale)
+    vhacd = dict(load_scenario(sc.hand_scenario).object.get("vhacd") or {})
+    true_pieces = convex_decomposition(mesh, {**vhacd, "maxConvexHulls": physics.object_hulls}).pieces
+    X_WO = place_object(mesh, seed, sc.placement)
+    station = build_station(sc, mesh, true_pieces, X_WO, physics, cameras=int(views))
+    context = station.diagram.CreateDefaultContext()
+    t = lap("scene", t)
+    bar.stage("perception")
+    raw, names = render_points(station, context, int(views))
+    seen = segment_object(raw, sc.perception, seed)
+    seen.views = names
+    points = subsample(seen.points, sc.perception.points, seed)
+    t = lap("perception", t)
+    bar.step()
+    bar.stage("loops")
+    loops = find_loops(points, seed=seed)
+    t = lap("loops", t)
+    bar.stage("hypotheses")
+    surface = loops.complex.boundary_surface()
+    slab = table_slab(points, seen.plane)
+    seen_pieces = convex_decomposition(surface, vhacd)
+    import trimesh
+
+    combined = trimesh.util.concatenate([surface, _slab_mesh(slab)])
+    decomposition = ConvexDecomposition(pieces=list(seen_pieces.pieces) + [slab], key=seen_pieces.key + "+table",
+                                        params=seen_pieces.params, seconds=seen_pieces.seconds)
+    grasps = generate_grasp_hypotheses(points, loops, mesh=combined, decomposition=decomposition, seed=seed,
+                                       workers=workers, scenario=sc.hand_scenario)
+    t = lap("hypotheses", t)
+    bar.step()
+    bar.stage("reachability")
+    model = PlanningModel(sc, list(seen_pieces.pieces))
+    ranked = sorted(grasps.hypotheses, key=lambda h: -h.max_gauss_linking)
+    rng = np.random.default_rng(seed)
+    found = []
+    for r, h in enumerate(ranked):
+        a = Attempt(r, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
+        X_grasp = as_pose(h.pose)
+        u_open = open_preshape(hand, h.u)
+        pre = solve_ik(model, pregrasp_pose(X_grasp, hand, sc.reach.standoff), u_open, sc.reach,
+                       model.seeds(sc.reach.seeds, rng))
+        a.ik_pregrasp = pre.to_dict()
+        if not pre.ok:
+            a.reason = f"pre-grasp: {pre.reason}"
+        else:
+            grasp = solve_ik(model, X_grasp, u_open, sc.reach, [pre.q] + model.seeds(2, rng), grasp=True)
+            a.ik_grasp = grasp.to_dict()
+            a.reachable = grasp.ok
+            a.reason = "" if grasp.ok else f"grasp: {grasp.reason}"
+            if grasp.ok:
+                a._pre_q, a._grasp_q = pre.q, grasp.q
+        found.append(a)
+    t = lap("reachability", t)
+    bar.step()
+    if not any(a.reachable for a in found):
+        bar.close()
+        why = found[0].reason if found else "no hypotheses"
+        raise UnreachableError(f"no grasp hypothesis of {name} is reachable by the arm "
+                               f"({len(found)} hypotheses; best: {why})")
+    perm = hand_permutation(model.plant, model.instances["hand"], hand)
+    executed = 0
+    picked = None
+    html = None
+    for a in found:
+        if not a.reachable or executed >= attempts:
+            continue
+        t = time.perf_counter()
+        bar.stage(f"plan {a.rank}")
+        X_grasp = as_pose(a.pose)
+        u_open = open_preshape(hand, a.u)
+        path = plan_joint_path(model, model.home, a._pre_q, u_open, sc.planner, seed + a.rank)
+        a.plan = {"joint_path": {"ok": path.ok, "reason": path.reason, "waypoints": path.waypoints.tolist(),
+                                 "seconds": path.seconds, "checks": path.checks}}
+        segments = None
+        if path.ok:
+            approach, why = cartesian_path(model, a._pre_q, pregrasp_pose(X_grasp, hand, sc.reach.standoff), X_grasp,
+                                           u_open, sc.reach, sc.reach.approach_steps, grasp=True)
+            X_lift = RigidTransform(X_grasp.rotation(), X_grasp.translation() + [0, 0, sc.execution.lift])
+            lift, why_lift = (None, "") if approach is None else cartesian_path(
+                model, approach[-1], X_grasp, X_lift, np.asarray(a.u), sc.reach, sc.reach.approach_steps, grasp=True)
+            blocked = None if approach is None else approach_blocked(
+                model, approach, u_open, sc.planner.clearance, sc.planner.resolution,
+                FREE_END / sc.reach.standoff)
+            if blocked is not None:
+                a.plan["reason"] = f"final approach: the open hand meets the seen object at {blocked:.2f} of the line"
+            elif approach is None or lift is None:
+                a.plan["reason"] = f"final approach: {why}" if approach is None else f"lift: {why_lift}"
+            else:
+                tm = sc.timing
+                checker = Clearance(model, u_open, sc.planner.clearance, sc.planner.resolution)
+                segments = [time_parametrize(model, path.waypoints, tm.velocity_scale, tm.acceleration_scale,
+                                             tm.gridpoints, checker),
+                            time_parametrize(model, approach, tm.approach_velocity_scale, tm.acceleration_scale,
+                                             tm.gridpoints),
+                            time_parametrize(model, lift, tm.approach_velocity_scale, tm.acceleration_scale,
+                                             tm.gridpoints)]
+                a.plan.update({"approach": approach.tolist(), "lift": lift.tolist(),
+                               "durations": [s.end_time() for s in segments]})
+        else:
+            a.plan["reason"] = f"joint path: {path.reason}"
+        a.planned = segments is not None
+        if not a.planned:
+            a.reason = a.plan["reason"]
+        t = lap("planning", t)
+        if not a.planned:
+            continue
+        bar.stage(f"execute {a.rank}")
+        plan = PickPlan(segments, u_open, np.asarray(a.u), physics.squeeze, 1, sc.execution.close_seconds,
+                        sc.execution.squeeze_seconds, sc.execution.hold)
+        if meshcat is not None:
+            meshcat.Delete()
+            meshcat.DeleteRecording()
+        ex = execute_pick(sc, mesh, true_pieces, X_WO, plan, physics, hand, perm, meshcat=meshcat)
+        executed += 1
+        a.executed = True
+        a.execution = ex.to_dict()
+        a.lifted = ex.success
+        if not ex.success:
+            a.reason = ex.reason
+        if meshcat is not None and html_path is not None:
+            ex.station.meshcat_visualizer.PublishRecording()
+            html = meshcat.StaticHtml()
+        t = lap("execution", t)
+        bar.step()
+        if ex.success:
+            picked = a.rank
+            break
+    bar.close()
+    for a in found:
+        for k in ("_pre_q", "_grasp_q"):
+            a.__dict__.pop(k, None)
+    seconds["total"] = time.perf_counter() - t_all
+    result = PickResult(name, sc.name, int(seed), names, pose_to_list(X_WO), seen.to_dict(), len(loops.loops),
+                        found, picked is not None, seconds, picked)
+    result.html = html
+    return result

@@ -1,0 +1,228 @@
+"""The cell as Drake systems: the models of a scenario on a MultibodyPlant + SceneGraph.
+
+Two plants are built from the same model directives:
+
+- the *station* (``build_station``): the discrete plant of ``scenario.plant_config`` (SAP
+  contact) with the object as a free body (its true mesh, V-HACD convex pieces, a mass and
+  friction), PD-controlled actuators on the iiwa and hand joints, the cameras
+  (``ApplyCameraConfig``: ``RgbdSensor`` with ``RenderEngineVtk``) and optionally Meshcat;
+  it renders the depth images and executes the pick;
+- the *planning model* (``topo_drake.cell.reach.PlanningModel``) sees only what the camera
+  saw: the robot, the table and the perceived object surface welded to the world.
+
+The object rests on the table in a seeded stable pose (``place_object``): one of trimesh's
+stable resting poses (drawn by its probability), a random turn about the vertical and a
+random position in the scenario's placement region.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Convex, InMemoryMesh, Mesh, ProximityProperties, Role, RoleAssign
+from pydrake.common import MemoryFile
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
+from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains, RotationalInertia, SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import ApplyCameraConfig
+
+from topo_drake.errors import InputError
+from topo_drake.packages import configure_package_map
+
+log = logging.getLogger(__name__)
+OBJECT = "object"
+
+
+@dataclass
+class PhysicsSettings:
+    """Contact and control settings of the execution in physics.
+
+    object_mass (kg); friction (static, dynamic) of the object and the hand's surfaces;
+    iiwa_kp (7,) N m/rad and iiwa_kd (7,) N m s/rad of the joint PD (implicit in SAP);
+    hand_kp N m/rad, hand_kd N m s/rad of each hand joint (torques clipped to the SDF's effort
+    limits); squeeze: the flexions are commanded this far (rad) past the auto-grasp
+    configuration, so the fingers press on the object; object_hulls: V-HACD pieces of the
+    object's collision geometry in physics (fewer than the hand pipeline's: contact cost grows
+    with them, and 32 keep the holes open). The robot's own weight is compensated
+    (gravity off for the iiwa and hand instances: an ideal gravity feed-forward); the object's
+    weight is not.
+    """
+
+    object_mass: float = 0.15
+    friction: tuple[float, float] = (1.0, 0.8)
+    iiwa_kp: list[float] = field(default_factory=lambda: [2000.0, 2000.0, 1500.0, 1500.0, 800.0, 600.0, 400.0])
+    iiwa_kd: list[float] = field(default_factory=lambda: [120.0, 120.0, 80.0, 80.0, 30.0, 20.0, 12.0])
+    hand_kp: float = 20.0
+    hand_kd: float = 0.2
+    squeeze: float = 0.35
+    object_hulls: int = 32
+
+
+def add_cell_models(plant, scenario, scene_graph=None) -> dict:
+    """Process the scenario's model directives on ``plant``; {role: ModelInstanceIndex} for
+    robot, hand and table. InputError when Drake cannot load a model."""
+    parser = Parser(plant, scene_graph) if scene_graph is not None else Parser(plant)
+    configure_package_map(parser.package_map())
+    try:
+        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
+    except RuntimeError as exc:
+        raise InputError(f"cell scenario {scenario.name!r}: Drake could not load the models "
+                         f"({str(exc).strip().splitlines()[0]})") from None
+    out = {}
+    for role, name in (("robot", scenario.robot), ("hand", scenario.hand_instance), ("table", scenario.table)):
+        if not plant.HasModelInstanceNamed(name):
+            raise InputError(f"cell scenario {scenario.name!r} has no model instance {name!r}")
+        out[role] = plant.GetModelInstanceByName(name)
+    return out
+
+
+def _obj_text(mesh) -> str:
+    """Wavefront OBJ text of a trimesh with per-vertex normals (the renderer needs them)."""
+    lines = ["v %.9g %.9g %.9g" % tuple(p) for p in np.asarray(mesh.vertices)]
+    lines += ["vn %.6g %.6g %.6g" % tuple(n) for n in np.asarray(mesh.vertex_normals)]
+    lines += ["f %d//%d %d//%d %d//%d" % (a, a, b, b, c, c) for a, b, c in np.asarray(mesh.faces) + 1]
+    return "\n".join(lines) + "\n"
+
+
+def mesh_inertia(mesh, mass: float) -> SpatialInertia:
+    """Spatial inertia of a solid of uniform density with the given mass (kg) about the mesh
+    frame's origin; the convex hull stands in for a mesh that is not watertight."""
+    solid = mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
+    density = mass / solid.volume
+    solid = solid.copy()
+    solid.density = density
+    com = np.asarray(solid.center_mass, float)
+    I = np.asarray(solid.moment_inertia, float)  # about the centre of mass, mesh axes
+    return SpatialInertia.MakeFromCentralInertia(mass, com, RotationalInertia(I[0, 0], I[1, 1], I[2, 2],
+                                                                            I[0, 1], I[0, 2], I[1, 2]))
+
+
+def add_object_body(plant, mesh, pieces, mass: float, friction) -> object:
+    """The object as a free rigid body (model instance "object"): convex pieces (list of (n,3)
+    vertex arrays in the mesh frame) as collision geometry, the mesh as its visual."""
+    instance = plant.AddModelInstance(OBJECT)
+    body = plant.AddRigidBody(OBJECT, instance, mesh_inertia(mesh, mass))
+    props = ProximityProperties()
+    props.AddProperty("material", "coulomb_friction", CoulombFriction(*friction))
+    for i, piece in enumerate(pieces):
+        plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.ascontiguousarray(piece.T), f"object_piece_{i}"),
+                                        f"object_piece_{i}", props)
+    mem = InMemoryMesh()
+    mem.mesh_file = MemoryFile(_obj_text(mesh), ".obj", "object.obj")
+    plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(mem), "object_visual",
+                                 np.array([0.85, 0.55, 0.25, 1.0]))
+    return body
+
+
+def place_object(mesh, seed: int, placement) -> RigidTransform:
+    """X_WO of a seeded stable resting pose of ``mesh`` on the table top (z = 0).
+
+    A stable pose of trimesh's quasi-static analysis is drawn with its probability, turned by
+    a random angle about z and moved so that the centre of mass lies at a random point of the
+    placement region; the lowest vertex then sits ``placement.clearance`` above z = 0.
+    """
+    rng = np.random.default_rng(int(seed))
+    transforms, probs = mesh.compute_stable_poses(n_samples=1, threshold=0.0)
+    probs = np.asarray(probs, float)
+    k = int(rng.choice(len(probs), p=probs / probs.sum()))
+    T = np.asarray(transforms[k], float)
+    yaw = rng.uniform(-np.pi, np.pi)
+    Rz = RotationMatrix.MakeZRotation(yaw).matrix()
+    R = Rz @ T[:3, :3]
+    v = np.asarray(mesh.vertices) @ R.T
+    com = (mesh.center_mass if mesh.is_watertight else mesh.convex_hull.center_mass) @ R.T
+    xy = rng.uniform(placement.region_lo, placement.region_hi)
+    p = np.array([xy[0] - com[0], xy[1] - com[1], placement.clearance - v[:, 2].min()])
+    return RigidTransform(RotationMatrix(R), p)
+
+
+@dataclass
+class Station:
+    """The built station: diagram, plant, scene graph, model instances, object body, cameras."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    instances: dict
+    object_body: object
+    cameras: list
+    meshcat_visualizer: object = None
+    command: object = None
+
+
+def _pd_gains(plant, instances, physics: PhysicsSettings) -> None:
+    """PD gains on every iiwa and hand actuator (plant-internal PD: implicit in SAP). Called
+    before Finalize, when actuators are listed by index only."""
+    for k in range(plant.num_actuators()):
+        act = plant.get_mutable_joint_actuator(JointActuatorIndex(k))
+        if act.model_instance() == instances["robot"]:
+            j = int(act.name().rsplit("_", 1)[-1]) - 1  # iiwa_motor_1 .. iiwa_motor_7
+            act.set_controller_gains(PdControllerGains(p=physics.iiwa_kp[j], d=physics.iiwa_kd[j]))
+        elif act.model_instance() == instances["hand"]:
+            act.set_controller_gains(PdControllerGains(p=physics.hand_kp, d=physics.hand_kd))
+
+
+def _hand_friction(plant, scene_graph, hand_instance, friction) -> None:
+    """The hand's collision geometries get the physics friction (pairs combine friction as
+    Drake does: 2 mu_a mu_b / (mu_a + mu_b))."""
+    inspector = scene_graph.model_inspector()
+    sid = plant.get_source_id()
+    for body_index in plant.GetBodyIndices(hand_instance):
+        for gid in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
+            props = ProximityProperties(inspector.GetProximityProperties(gid))
+            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(*friction))
+            scene_graph.AssignRole(sid, gid, props, RoleAssign.kReplace)
+
+
+def build_station(scenario, object_mesh, pieces, X_WO, physics: PhysicsSettings | None = None, *,
+                  cameras: int = 0, meshcat=None, command=None) -> Station:
+    """The station diagram.
+
+    Args:
+        scenario: CellScenario. object_mesh: trimesh of the object in its own frame (m);
+        pieces: its convex pieces (list of (n,3)); X_WO: its initial pose.
+        physics: PhysicsSettings. cameras: how many of the scenario's cameras to add.
+        meshcat: a Meshcat to visualise (and record) in, or None.
+        command: a LeafSystem with output ports "iiwa_state" and "hand_state" (desired
+            positions and velocities of each instance) connected to the plant's PD controllers.
+    """
+    physics = physics or PhysicsSettings()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    instances = add_cell_models(plant, scenario, scene_graph)
+    body = add_object_body(plant, object_mesh, pieces, physics.object_mass, physics.friction)
+    _pd_gains(plant, instances, physics)
+    plant.set_gravity_enabled(instances["robot"], False)
+    plant.set_gravity_enabled(instances["hand"], False)
+    plant.Finalize()
+    _hand_friction(plant, scene_graph, instances["hand"], physics.friction)
+    plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
+    q_home = np.asarray(scenario.home, float)
+    plant.SetDefaultPositions(instances["robot"], q_home)
+    cams = []
+    for config in scenario.cameras[:cameras]:
+        ApplyCameraConfig(config=config, builder=builder, plant=plant, scene_graph=scene_graph)
+        cams.append(config)
+    vis = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        params = MeshcatVisualizerParams()
+        params.publish_period = 1.0 / 32
+        vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+    if command is not None:
+        builder.AddSystem(command)
+        builder.Connect(command.GetOutputPort("iiwa_state"), plant.get_desired_state_input_port(instances["robot"]))
+        builder.Connect(command.GetOutputPort("hand_state"), plant.get_desired_state_input_port(instances["hand"]))
+    diagram = builder.Build()
+    return Station(diagram, plant, scene_graph, {**instances, "object": body.model_instance()}, body, cams,
+                   vis, command)
+
+
+def role_count(scene_graph, role=Role.kProximity) -> int:
+    """Number of geometries with a role (a check that the models loaded)."""
+    return scene_graph.model_inspector().NumGeometriesWithRole(role)

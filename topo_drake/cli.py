@@ -1,7 +1,8 @@
 """The ``topo-drake`` command line.
 
 Subcommands: ``objects`` (the built-in objects), ``loops`` (graspable loops of a cloud or
-mesh), ``grasp`` (Procedure 1), ``experiment`` (the paper's Sec. IV experiments). Errors a user can cause print one line and exit with status 2. Heavy modules (pydrake,
+mesh), ``grasp`` (Procedure 1), ``experiment`` (the paper's Sec. IV experiments), ``pick``
+(the robot cell, ``topo_drake.cell``). Errors a user can cause print one line and exit with status 2. Heavy modules (pydrake,
 open3d, ompl) are imported inside the commands that need them, so ``--help`` starts fast.
 """
 
@@ -158,6 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_verify_parser(sub, parents=[verbosity])
     add_experiment_parser(sub, parents=[verbosity])
+
+    from topo_drake.cell.command import add_pick_parser
+
+    add_pick_parser(sub, parents=[verbosity])
     return parser
 
 

@@ -115,8 +115,14 @@ class Execution:
     heights: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"success": self.success, "lift": self.lift, "in_hand": self.in_hand, "reason": self.reason,
-                "sim_seconds": self.sim_seconds, "seconds": self.seconds}
+        return {
+            "success": self.success,
+            "lift": self.lift,
+            "in_hand": self.in_hand,
+            "reason": self.reason,
+            "sim_seconds": self.sim_seconds,
+            "seconds": self.seconds,
+        }
 
 
 def hand_permutation(plant, hand_instance, hand) -> list[int]:
@@ -137,8 +143,9 @@ def _touching_hand(plant, context, object_body, hand_instance) -> bool:
     return False
 
 
-def execute_pick(scenario, object_mesh, pieces, X_WO, plan: PickPlan, physics, hand, perm, *, meshcat=None,
-                 progress=None) -> Execution:
+def execute_pick(
+    scenario, object_mesh, pieces, X_WO, plan: PickPlan, physics, hand, perm, *, meshcat=None, progress=None
+) -> Execution:
     """Simulate the pick; ``meshcat``: record it there (the caller publishes the recording).
 
     perm: ``hand_permutation`` of the plant (the same directives give the same actuator
@@ -173,8 +180,17 @@ def execute_pick(scenario, object_mesh, pieces, X_WO, plan: PickPlan, physics, h
     lift = heights[-1] - z0
     in_hand = _touching_hand(plant, plant_context, station.object_body, station.instances["hand"])
     ok = lift >= scenario.execution.success_height and in_hand
-    reason = "" if ok else ("the object is not in the hand at the end" if not in_hand
-                            else f"lifted {lift:.3f} m < {scenario.execution.success_height} m")
-    ex = Execution(ok, float(lift), bool(in_hand), reason, float(end), time.perf_counter() - t0, times, heights)
+    reason = (
+        ""
+        if ok
+        else (
+            "the object is not in the hand at the end"
+            if not in_hand
+            else f"lifted {lift:.3f} m < {scenario.execution.success_height} m"
+        )
+    )
+    ex = Execution(
+        ok, float(lift), bool(in_hand), reason, float(end), time.perf_counter() - t0, times, heights
+    )
     ex.station = station
     return ex

@@ -43,7 +43,12 @@ class Clearance:
     """Collision checks of the robot at joint configurations (counts its queries)."""
 
     def __init__(self, model, u, clearance: float, resolution: float, grasp: bool = False):
-        self.model, self.u, self.clearance, self.resolution = model, np.asarray(u, float), clearance, resolution
+        self.model, self.u, self.clearance, self.resolution = (
+            model,
+            np.asarray(u, float),
+            clearance,
+            resolution,
+        )
         self.grasp = grasp
         self.checks = 0
 
@@ -70,7 +75,7 @@ def plan_joint_path(model, q_start, q_goal, u, settings, seed: int) -> JointPath
     import ompl.base as ob
     import ompl.geometric as og
 
-    from topo_drake.planning import _OMPL_STATE, _seed_ompl, configure_ompl_output
+    from topo_drake.planning.ompl_solver import _OMPL_STATE, _seed_ompl, configure_ompl_output
 
     t0 = time.perf_counter()
     checker = Clearance(model, u, settings.clearance, settings.resolution)
@@ -112,8 +117,12 @@ def plan_joint_path(model, q_start, q_goal, u, settings, seed: int) -> JointPath
     algo.solve(ob.PlannerTerminationCondition(lambda: time.perf_counter() >= deadline))
     if not pdef.hasExactSolution():
         algo.clear()
-        return JointPath(False, reason=f"OMPL found no path in {settings.time_budget:g} s",
-                         seconds=time.perf_counter() - t0, checks=checker.checks)
+        return JointPath(
+            False,
+            reason=f"OMPL found no path in {settings.time_budget:g} s",
+            seconds=time.perf_counter() - t0,
+            checks=checker.checks,
+        )
     path = pdef.getSolutionPath()
     simplifier = og.PathSimplifier(si)
     simplifier.reduceVertices(path)
@@ -121,8 +130,13 @@ def plan_joint_path(model, q_start, q_goal, u, settings, seed: int) -> JointPath
     waypoints = np.array([as_array(path.getState(k)) for k in range(path.getStateCount())])
     algo.clear()
     if not checker.path_free(waypoints):
-        return JointPath(False, waypoints, "the simplified path failed the re-check", time.perf_counter() - t0,
-                         checker.checks)
+        return JointPath(
+            False,
+            waypoints,
+            "the simplified path failed the re-check",
+            time.perf_counter() - t0,
+            checker.checks,
+        )
     return JointPath(True, waypoints, "", time.perf_counter() - t0, checker.checks)
 
 
@@ -152,8 +166,15 @@ def _densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
     return np.array(out)
 
 
-def time_parametrize(model, waypoints, velocity_scale: float, acceleration_scale: float, gridpoints: int = 200,
-                     checker: Clearance | None = None, max_step: float = 0.15):
+def time_parametrize(
+    model,
+    waypoints,
+    velocity_scale: float,
+    acceleration_scale: float,
+    gridpoints: int = 200,
+    checker: Clearance | None = None,
+    max_step: float = 0.15,
+):
     """A trajectory (Drake Trajectory, 7 rows, rad) through joint waypoints (k,7), at rest at
     both ends, within velocity_scale * v_max and acceleration_scale * a_max of the iiwa.
 

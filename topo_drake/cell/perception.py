@@ -35,8 +35,13 @@ class Perceived:
     seconds: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"points": int(len(self.points)), "views": list(self.views), "counts": dict(self.counts),
-                "plane": [float(x) for x in self.plane], "seconds": dict(self.seconds)}
+        return {
+            "points": int(len(self.points)),
+            "views": list(self.views),
+            "counts": dict(self.counts),
+            "plane": [float(x) for x in self.plane],
+            "seconds": dict(self.seconds),
+        }
 
 
 def camera_pose(config):
@@ -53,8 +58,13 @@ def depth_to_points(depth: np.ndarray, intrinsics, X_WC) -> np.ndarray:
     d = np.asarray(depth, np.float64).reshape(intrinsics.height(), intrinsics.width())
     v, u = np.nonzero(np.isfinite(d) & (d > 0))
     z = d[v, u]
-    p_C = np.column_stack([(u - intrinsics.center_x()) * z / intrinsics.focal_x(),
-                           (v - intrinsics.center_y()) * z / intrinsics.focal_y(), z])
+    p_C = np.column_stack(
+        [
+            (u - intrinsics.center_x()) * z / intrinsics.focal_x(),
+            (v - intrinsics.center_y()) * z / intrinsics.focal_y(),
+            z,
+        ]
+    )
     M = X_WC.GetAsMatrix34()
     return p_C @ M[:, :3].T + M[:, 3]
 

@@ -66,7 +66,7 @@ class PickResult:
     """Everything one pick did (JSON via ``to_dict``)."""
 
     object: str
-    scenario: str
+    scenario: dict
     seed: int
     views: list
     object_pose: list
@@ -79,8 +79,13 @@ class PickResult:
 
     def counts(self) -> dict:
         a = self.attempts
-        return {"hypotheses": len(a), "reachable": sum(x.reachable for x in a), "planned": sum(x.planned for x in a),
-                "executed": sum(x.executed for x in a), "lifted": sum(x.lifted for x in a)}
+        return {
+            "hypotheses": len(a),
+            "reachable": sum(x.reachable for x in a),
+            "planned": sum(x.planned for x in a),
+            "executed": sum(x.executed for x in a),
+            "lifted": sum(x.lifted for x in a),
+        }
 
     def table_row(self) -> dict:
         row = {"object": self.object, "seed": self.seed, **self.counts()}
@@ -90,10 +95,20 @@ class PickResult:
         return row
 
     def to_dict(self) -> dict:
-        return {"object": self.object, "scenario": self.scenario, "seed": self.seed, "views": self.views,
-                "object_pose": self.object_pose, "cloud": self.cloud, "loops": self.loops,
-                "success": self.success, "picked": self.picked, "summary": self.counts(),
-                "seconds": self.seconds, "attempts": [a.to_dict() for a in self.attempts]}
+        return {
+            "object": self.object,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "views": self.views,
+            "object_pose": self.object_pose,
+            "cloud": self.cloud,
+            "loops": self.loops,
+            "success": self.success,
+            "picked": self.picked,
+            "summary": self.counts(),
+            "seconds": self.seconds,
+            "attempts": [a.to_dict() for a in self.attempts],
+        }
 
 
 def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03):
@@ -102,7 +117,9 @@ def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03):
     lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
     centre = points.mean(axis=0)
     top = -(plane[0] * centre[0] + plane[1] * centre[1] + plane[3]) / plane[2]
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (top - thickness, top)])
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (top - thickness, top)]
+    )
 
 
 def _slab_mesh(vertices):
@@ -131,13 +148,16 @@ def load_object_mesh(source: str, scale: float = 1.0):
         try:
             mesh = trimesh.load(path, force="mesh")
         except Exception as exc:  # every reader's own failure becomes one line
-            raise InputError(f"cannot read {source}: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc}")
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise InputError(f"cannot read {source}: {first}") from None
         if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
             raise InputError(f"{source} holds no surface (pick needs a mesh: the object is simulated)")
         name = path.stem
     else:
-        raise InputError(f"'{source}' is neither a mesh file nor a built-in object "
-                         f"(built-in: {', '.join(objects.object_names())})")
+        raise InputError(
+            f"'{source}' is neither a mesh file nor a built-in object "
+            f"(built-in: {', '.join(objects.object_names())})"
+        )
     if scale != 1.0:
         mesh.apply_scale(scale)
     return name, mesh
@@ -200,18 +220,30 @@ class _Bar:
             self.bar.close()
 
 
-def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, attempts: int = 3, scale: float = 1.0,
-         physics=None, meshcat=None, progress: bool = False, workers: int | None = None,
-         html_path=None) -> PickResult:
+def pick(
+    object_name: str,
+    *,
+    scenario="cell",
+    seed: int = 0,
+    views: int = 1,
+    attempts: int = 3,
+    scale: float = 1.0,
+    physics=None,
+    meshcat=None,
+    progress: bool = False,
+    workers: int | None = None,
+    html_path=None,
+    verbose: bool = False,
+) -> PickResult:
     """Run the pick of a built-in object (or a mesh file) in the cell; see the module doc.
 
     Args:
         object_name: a built-in object or a mesh file. scenario: cell scenario name or path.
         seed: placement, perception subsample, hypotheses and planners. views: cameras fused
         (1 to the scenario's count). attempts: executions at most. scale: scale of the mesh.
-        physics: ``station.PhysicsSettings``. meshcat: a Meshcat to record the executions in;
+        physics: ``station.CellPhysics``. meshcat: a Meshcat to record the executions in;
         with ``html_path`` the recording of the successful pick (else of the last executed
-        attempt) is written there.
+        attempt) is kept in ``result.html``. verbose: let OMPL's log lines through.
 
     Raises:
         UnreachableError: no hypothesis is reachable. NoLoopsError: nothing to grasp.
@@ -222,20 +254,22 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
     from topo_drake.cell.perception import render_points, segment_object, subsample
     from topo_drake.cell.reach import PlanningModel, solve_ik
     from topo_drake.cell.scenario import load_cell_scenario
-    from topo_drake.cell.station import PhysicsSettings, build_station, place_object
+    from topo_drake.cell.station import CellPhysics, build_station, place_object
     from topo_drake.collision import ConvexDecomposition, convex_decomposition
     from topo_drake.errors import ParameterError
     from topo_drake.grasp import generate_grasp_hypotheses
     from topo_drake.hands import get_hand
+    from topo_drake.planning import configure_ompl_output
     from topo_drake.scene import as_pose, load_scenario, pose_to_list
     from topo_drake.topology import find_loops
 
+    configure_ompl_output(verbose)
     sc = load_cell_scenario(scenario)
     if not 1 <= int(views) <= len(sc.cameras):
         raise ParameterError(f"--views must be 1 to {len(sc.cameras)} (the scenario's cameras), got {views}")
     if int(attempts) < 1:
         raise ParameterError(f"--attempts must be at least 1, got {attempts}")
-    physics = physics or PhysicsSettings()
+    physics = physics or CellPhysics()
     hand = get_hand(sc.hand)
     seconds = {s: 0.0 for s in STAGES}
     t_all = time.perf_counter()
@@ -261,6 +295,15 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
     points = subsample(seen.points, sc.perception.points, seed)
     t = lap("perception", t)
     bar.step()
+    model = PlanningModel(sc)
+    shoulder, radius = model.workspace()
+    nearest = float(np.linalg.norm(points - shoulder, axis=1).min())
+    if nearest > radius:
+        bar.close()
+        raise UnreachableError(
+            f"{name} is outside the arm's workspace: its nearest seen point is {nearest:.2f} m from "
+            f"the iiwa's shoulder, the hand reaches {radius:.2f} m"
+        )
     bar.stage("loops")
     loops = find_loops(points, seed=seed)
     t = lap("loops", t)
@@ -271,10 +314,22 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
     import trimesh
 
     combined = trimesh.util.concatenate([surface, _slab_mesh(slab)])
-    decomposition = ConvexDecomposition(pieces=list(seen_pieces.pieces) + [slab], key=seen_pieces.key + "+table",
-                                        params=seen_pieces.params, seconds=seen_pieces.seconds)
-    grasps = generate_grasp_hypotheses(points, loops, mesh=combined, decomposition=decomposition, seed=seed,
-                                       workers=workers, scenario=sc.hand_scenario)
+    decomposition = ConvexDecomposition(
+        pieces=list(seen_pieces.pieces) + [slab],
+        key=seen_pieces.key + "+table",
+        params=seen_pieces.params,
+        seconds=seen_pieces.seconds,
+    )
+    grasps = generate_grasp_hypotheses(
+        points,
+        loops,
+        mesh=combined,
+        decomposition=decomposition,
+        seed=seed,
+        workers=workers,
+        scenario=sc.hand_scenario,
+        verbose=verbose,
+    )
     t = lap("hypotheses", t)
     bar.step()
     bar.stage("reachability")
@@ -286,8 +341,13 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
         a = Attempt(r, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
         X_grasp = as_pose(h.pose)
         u_open = open_preshape(hand, h.u)
-        pre = solve_ik(model, pregrasp_pose(X_grasp, hand, sc.reach.standoff), u_open, sc.reach,
-                       model.seeds(sc.reach.seeds, rng))
+        pre = solve_ik(
+            model,
+            pregrasp_pose(X_grasp, hand, sc.reach.standoff),
+            u_open,
+            sc.reach,
+            model.seeds(sc.reach.seeds, rng),
+        )
         a.ik_pregrasp = pre.to_dict()
         if not pre.ok:
             a.reason = f"pre-grasp: {pre.reason}"
@@ -304,8 +364,9 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
     if not any(a.reachable for a in found):
         bar.close()
         why = found[0].reason if found else "no hypotheses"
-        raise UnreachableError(f"no grasp hypothesis of {name} is reachable by the arm "
-                               f"({len(found)} hypotheses; best: {why})")
+        raise UnreachableError(
+            f"no grasp hypothesis of {name} is reachable by the arm ({len(found)} hypotheses; best: {why})"
+        )
     perm = hand_permutation(model.plant, model.instances["hand"], hand)
     executed = 0
     picked = None
@@ -318,33 +379,86 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
         X_grasp = as_pose(a.pose)
         u_open = open_preshape(hand, a.u)
         path = plan_joint_path(model, model.home, a._pre_q, u_open, sc.planner, seed + a.rank)
-        a.plan = {"joint_path": {"ok": path.ok, "reason": path.reason, "waypoints": path.waypoints.tolist(),
-                                 "seconds": path.seconds, "checks": path.checks}}
+        a.plan = {
+            "joint_path": {
+                "ok": path.ok,
+                "reason": path.reason,
+                "waypoints": path.waypoints.tolist(),
+                "seconds": path.seconds,
+                "checks": path.checks,
+            }
+        }
         segments = None
         if path.ok:
-            approach, why = cartesian_path(model, a._pre_q, pregrasp_pose(X_grasp, hand, sc.reach.standoff), X_grasp,
-                                           u_open, sc.reach, sc.reach.approach_steps, grasp=True)
+            approach, why = cartesian_path(
+                model,
+                a._pre_q,
+                pregrasp_pose(X_grasp, hand, sc.reach.standoff),
+                X_grasp,
+                u_open,
+                sc.reach,
+                sc.reach.approach_steps,
+                grasp=True,
+            )
             X_lift = RigidTransform(X_grasp.rotation(), X_grasp.translation() + [0, 0, sc.execution.lift])
-            lift, why_lift = (None, "") if approach is None else cartesian_path(
-                model, approach[-1], X_grasp, X_lift, np.asarray(a.u), sc.reach, sc.reach.approach_steps, grasp=True)
-            blocked = None if approach is None else approach_blocked(
-                model, approach, u_open, sc.planner.clearance, sc.planner.resolution,
-                FREE_END / sc.reach.standoff)
+            lift, why_lift = (
+                (None, "")
+                if approach is None
+                else cartesian_path(
+                    model,
+                    approach[-1],
+                    X_grasp,
+                    X_lift,
+                    np.asarray(a.u),
+                    sc.reach,
+                    sc.reach.approach_steps,
+                    grasp=True,
+                )
+            )
+            blocked = (
+                None
+                if approach is None
+                else approach_blocked(
+                    model,
+                    approach,
+                    u_open,
+                    sc.planner.clearance,
+                    sc.planner.resolution,
+                    FREE_END / sc.reach.standoff,
+                )
+            )
             if blocked is not None:
-                a.plan["reason"] = f"final approach: the open hand meets the seen object at {blocked:.2f} of the line"
+                a.plan["reason"] = (
+                    f"final approach: the open hand meets the seen object at {blocked:.2f} of the line"
+                )
             elif approach is None or lift is None:
                 a.plan["reason"] = f"final approach: {why}" if approach is None else f"lift: {why_lift}"
             else:
                 tm = sc.timing
                 checker = Clearance(model, u_open, sc.planner.clearance, sc.planner.resolution)
-                segments = [time_parametrize(model, path.waypoints, tm.velocity_scale, tm.acceleration_scale,
-                                             tm.gridpoints, checker),
-                            time_parametrize(model, approach, tm.approach_velocity_scale, tm.acceleration_scale,
-                                             tm.gridpoints),
-                            time_parametrize(model, lift, tm.approach_velocity_scale, tm.acceleration_scale,
-                                             tm.gridpoints)]
-                a.plan.update({"approach": approach.tolist(), "lift": lift.tolist(),
-                               "durations": [s.end_time() for s in segments]})
+                segments = [
+                    time_parametrize(
+                        model,
+                        path.waypoints,
+                        tm.velocity_scale,
+                        tm.acceleration_scale,
+                        tm.gridpoints,
+                        checker,
+                    ),
+                    time_parametrize(
+                        model, approach, tm.approach_velocity_scale, tm.acceleration_scale, tm.gridpoints
+                    ),
+                    time_parametrize(
+                        model, lift, tm.approach_velocity_scale, tm.acceleration_scale, tm.gridpoints
+                    ),
+                ]
+                a.plan.update(
+                    {
+                        "approach": approach.tolist(),
+                        "lift": lift.tolist(),
+                        "durations": [s.end_time() for s in segments],
+                    }
+                )
         else:
             a.plan["reason"] = f"joint path: {path.reason}"
         a.planned = segments is not None
@@ -354,8 +468,16 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
         if not a.planned:
             continue
         bar.stage(f"execute {a.rank}")
-        plan = PickPlan(segments, u_open, np.asarray(a.u), physics.squeeze, 1, sc.execution.close_seconds,
-                        sc.execution.squeeze_seconds, sc.execution.hold)
+        plan = PickPlan(
+            segments,
+            u_open,
+            np.asarray(a.u),
+            physics.contact.squeeze,
+            1,
+            sc.execution.close_seconds,
+            sc.execution.squeeze_seconds,
+            sc.execution.hold,
+        )
         if meshcat is not None:
             meshcat.Delete()
             meshcat.DeleteRecording()
@@ -379,7 +501,26 @@ def pick(object_name: str, *, scenario="cell", seed: int = 0, views: int = 1, at
         for k in ("_pre_q", "_grasp_q"):
             a.__dict__.pop(k, None)
     seconds["total"] = time.perf_counter() - t_all
-    result = PickResult(name, sc.name, int(seed), names, pose_to_list(X_WO), seen.to_dict(), len(loops.loops),
-                        found, picked is not None, seconds, picked)
+    from pydrake.common.yaml import yaml_dump_typed
+
+    scenario_record = {
+        "name": sc.name,
+        "path": sc.path,
+        "yaml": yaml_dump_typed(sc),
+        "physics": physics.to_dict(),
+    }
+    result = PickResult(
+        name,
+        scenario_record,
+        int(seed),
+        names,
+        pose_to_list(X_WO),
+        seen.to_dict(),
+        len(loops.loops),
+        found,
+        picked is not None,
+        seconds,
+        picked,
+    )
     result.html = html
     return result

@@ -31,6 +31,10 @@ from topo_drake.cell.station import add_cell_models
 from topo_drake.hands import get_hand
 
 
+#: The iiwa body whose origin lies on the axes of joints 1 and 2 (the shoulder).
+SHOULDER = "iiwa_link_2"
+
+
 class PlanningModel:
     """The robot, the table and the perceived object for IK and collision checking.
 
@@ -49,20 +53,32 @@ class PlanningModel:
         plant, sg = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
         self.instances = add_cell_models(plant, scenario, sg)
         world = plant.world_body()
-        self.object_ids = [plant.RegisterCollisionGeometry(world, RigidTransform(),
-                                                           Convex(np.ascontiguousarray(np.asarray(p).T), f"seen_{i}"),
-                                                           f"seen_{i}", ProximityProperties())
-                           for i, p in enumerate(pieces)]
+        self.object_ids = [
+            plant.RegisterCollisionGeometry(
+                world,
+                RigidTransform(),
+                Convex(np.ascontiguousarray(np.asarray(p).T), f"seen_{i}"),
+                f"seen_{i}",
+                ProximityProperties(),
+            )
+            for i, p in enumerate(pieces)
+        ]
         plant.Finalize()
         self.plant, self.scene_graph = plant, sg
         self.diagram = builder.Build()
         self.hand = get_hand(scenario.hand)
         self.palm = plant.GetBodyByName(self.hand.palm_body, self.instances["hand"])
         robot = self.instances["robot"]
-        self.robot_q = np.array([plant.get_joint(j).position_start() for j in plant.GetJointIndices(robot)
-                                 if plant.get_joint(j).num_positions() == 1])
-        self.hand_q = np.array([plant.GetJointByName(n, self.instances["hand"]).position_start()
-                                for n in self.hand.joint_names])
+        self.robot_q = np.array(
+            [
+                plant.get_joint(j).position_start()
+                for j in plant.GetJointIndices(robot)
+                if plant.get_joint(j).num_positions() == 1
+            ]
+        )
+        self.hand_q = np.array(
+            [plant.GetJointByName(n, self.instances["hand"]).position_start() for n in self.hand.joint_names]
+        )
         self.q_lower = plant.GetPositionLowerLimits()[self.robot_q]
         self.q_upper = plant.GetPositionUpperLimits()[self.robot_q]
         self.v_max = plant.GetVelocityUpperLimits()[self.robot_q]
@@ -77,10 +93,14 @@ class PlanningModel:
         self.grasp_context = self.diagram.CreateDefaultContext()
         for ctx in (self.context, self.grasp_context):
             sg.collision_filter_manager(sg.GetMyMutableContextFromRoot(ctx)).Apply(
-                CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_ids)))
+                CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_ids))
+            )
         if self.object_ids:
             sg.collision_filter_manager(sg.GetMyMutableContextFromRoot(self.grasp_context)).Apply(
-                CollisionFilterDeclaration().ExcludeBetween(GeometrySet(hand_ids), GeometrySet(self.object_ids)))
+                CollisionFilterDeclaration().ExcludeBetween(
+                    GeometrySet(hand_ids), GeometrySet(self.object_ids)
+                )
+            )
 
     # ------------------------------------------------------------------ coordinates
     def full_q(self, q7, u) -> np.ndarray:
@@ -107,6 +127,30 @@ class PlanningModel:
         d = [p.distance for p in qo.ComputeSignedDistancePairwiseClosestPoints(cap)]
         return float(min(d)) if d else float(cap)
 
+    def workspace(self) -> tuple[np.ndarray, float]:
+        """(shoulder (3,), radius): every point the hand can touch lies within radius (m) of
+        the shoulder (the origin of iiwa link 2): the distance from it to the farthest
+        fingertip frame with the arm straight up and the fingers straight."""
+        ctx = self.plant_context()
+        u = np.asarray(self.hand.u_lower, float)
+        self.plant.SetPositions(ctx, self.full_q(np.zeros(len(self.robot_q)), u))
+        body = self.plant.GetBodyByName(SHOULDER, self.instances["robot"])
+        shoulder = self.plant.EvalBodyPoseInWorld(ctx, body).translation()
+        tips = [f for c in self.hand.control_curves for f in (c[0], c[-1])]
+        radius = max(
+            np.linalg.norm(
+                self.plant.CalcPointsPositions(
+                    ctx,
+                    self.plant.GetFrameByName(f, self.instances["hand"]),
+                    np.zeros((3, 1)),
+                    self.plant.world_frame(),
+                ).ravel()
+                - shoulder
+            )
+            for f in tips
+        )
+        return shoulder, float(radius)
+
     def seeds(self, n: int, rng) -> list[np.ndarray]:
         """The home configuration, then n - 1 random configurations within the joint limits."""
         out = [self.home.copy()]
@@ -124,9 +168,12 @@ def _arm_plant(scenario):
     from topo_drake.packages import configure_package_map
 
     robot = scenario.robot
-    mine = [d for d in scenario.directives
-            if (d.add_model is not None and d.add_model.name == robot)
-            or (d.add_weld is not None and d.add_weld.child.startswith(robot + "::"))]
+    mine = [
+        d
+        for d in scenario.directives
+        if (d.add_model is not None and d.add_model.name == robot)
+        or (d.add_weld is not None and d.add_weld.child.startswith(robot + "::"))
+    ]
     plant = MultibodyPlant(0.0)
     parser = Parser(plant)
     configure_package_map(parser.package_map())
@@ -150,9 +197,16 @@ class IkResult:
     seconds: float = 0.0
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "q": None if self.q is None else [float(x) for x in self.q], "reason": self.reason,
-                "position_error": self.position_error, "orientation_error": self.orientation_error,
-                "min_distance": self.min_distance, "seeds_tried": self.seeds_tried, "seconds": self.seconds}
+        return {
+            "ok": self.ok,
+            "q": None if self.q is None else [float(x) for x in self.q],
+            "reason": self.reason,
+            "position_error": self.position_error,
+            "orientation_error": self.orientation_error,
+            "min_distance": self.min_distance,
+            "seeds_tried": self.seeds_tried,
+            "seconds": self.seconds,
+        }
 
 
 def _ik_program(model, ctx, X_WP, hand_values, settings, collision: bool):
@@ -164,8 +218,13 @@ def _ik_program(model, ctx, X_WP, hand_values, settings, collision: bool):
     tol = settings.position_tolerance
     p = X_WP.translation()
     ik.AddPositionConstraint(model.palm.body_frame(), np.zeros(3), plant.world_frame(), p - tol, p + tol)
-    ik.AddOrientationConstraint(model.palm.body_frame(), RotationMatrix(), plant.world_frame(),
-                                X_WP.rotation(), settings.orientation_tolerance)
+    ik.AddOrientationConstraint(
+        model.palm.body_frame(),
+        RotationMatrix(),
+        plant.world_frame(),
+        X_WP.rotation(),
+        settings.orientation_tolerance,
+    )
     if collision:
         ik.AddMinimumDistanceLowerBoundConstraint(settings.min_distance, 0.05)
     prog.AddQuadraticErrorCost(0.01 * np.eye(len(model.robot_q)), model.home, q[model.robot_q])
@@ -211,8 +270,12 @@ def solve_ik(model: PlanningModel, X_WP, u, settings, seeds, *, grasp: bool = Fa
         rot_err = float(X.rotation().InvertAndCompose(X_WP.rotation()).ToAngleAxis().angle())
         dmin = model.min_distance(q7, u, grasp)
         in_limits = bool(np.all(q7 >= model.q_lower - 1e-6) and np.all(q7 <= model.q_upper + 1e-6))
-        if (pos_err <= np.sqrt(3) * tol + 1e-6 and rot_err <= settings.orientation_tolerance + 1e-6
-                and dmin >= settings.min_distance - 1e-4 and in_limits):
+        if (
+            pos_err <= np.sqrt(3) * tol + 1e-6
+            and rot_err <= settings.orientation_tolerance + 1e-6
+            and dmin >= settings.min_distance - 1e-4
+            and in_limits
+        ):
             return IkResult(True, q7, "", pos_err, rot_err, dmin, k + 1, time.perf_counter() - t0)
         reason = "IK solution violates its constraints"
     return IkResult(False, None, reason, seeds_tried=len(seeds), seconds=time.perf_counter() - t0)

@@ -9,7 +9,6 @@ perception, reachability, arm planning, time parametrisation and execution in ph
 Every field has a default, so a scenario file states only what it changes.
 """
 
-
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -168,15 +167,20 @@ def load_cell_scenario(source: str | Path | CellScenario = DEFAULT_CELL) -> Cell
     if not path.suffix:
         path = SCENARIOS_DIR / f"{source}.yaml"
     if not path.is_file():
-        raise InputError(f"unknown cell scenario {str(source)!r}; available: {', '.join(cell_scenario_names())}")
+        raise InputError(
+            f"unknown cell scenario {str(source)!r}; available: {', '.join(cell_scenario_names())}"
+        )
     try:
-        scenario = yaml_load_typed(schema=CellScenario, filename=str(path), child_name="scenario",
-                                   defaults=CellScenario())
+        scenario = yaml_load_typed(
+            schema=CellScenario, filename=str(path), child_name="scenario", defaults=CellScenario()
+        )
     except (RuntimeError, ValueError, TypeError, KeyError, AssertionError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"cell scenario {path} is malformed ({first})") from None
     if len(scenario.home) != 7:
-        raise InputError(f"cell scenario {path}: home must list 7 iiwa joint positions, got {len(scenario.home)}")
+        raise InputError(
+            f"cell scenario {path}: home must list 7 iiwa joint positions, got {len(scenario.home)}"
+        )
     if not scenario.cameras:
         raise InputError(f"cell scenario {path} has no camera")
     scenario.path = str(path)

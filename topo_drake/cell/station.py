@@ -17,12 +17,21 @@ random position in the scenario's placement region.
 
 from __future__ import annotations
 
+import copy
 import logging
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Convex, InMemoryMesh, Mesh, ProximityProperties, Role, RoleAssign
 from pydrake.common import MemoryFile
+from pydrake.geometry import (
+    AddContactMaterial,
+    Convex,
+    InMemoryMesh,
+    Mesh,
+    ProximityProperties,
+    Role,
+    RoleAssign,
+)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
@@ -32,34 +41,54 @@ from pydrake.systems.sensors import ApplyCameraConfig
 
 from topo_drake.errors import InputError
 from topo_drake.packages import configure_package_map
+from topo_drake.verify.settings import PhysicsSettings as VerifySettings
+from topo_drake.verify.settings import object_inertia
 
 log = logging.getLogger(__name__)
 OBJECT = "object"
 
 
 @dataclass
-class PhysicsSettings:
-    """Contact and control settings of the execution in physics.
+class CellPhysics:
+    """Physics of the pick: the verification's contact and hand settings, plus the arm's.
 
-    object_mass (kg); friction (static, dynamic) of the object and the hand's surfaces;
-    iiwa_kp (7,) N m/rad and iiwa_kd (7,) N m s/rad of the joint PD (implicit in SAP);
-    hand_kp N m/rad, hand_kd N m s/rad of each hand joint (torques clipped to the SDF's effort
-    limits); squeeze: the flexions are commanded this far (rad) past the auto-grasp
-    configuration, so the fingers press on the object; object_hulls: V-HACD pieces of the
-    object's collision geometry in physics (fewer than the hand pipeline's: contact cost grows
-    with them, and 32 keep the holes open). The robot's own weight is compensated
-    (gravity off for the iiwa and hand instances: an ideal gravity feed-forward); the object's
-    weight is not.
+    contact: ``topo_drake.verify.settings.PhysicsSettings`` (time step, SAP point contact
+    stiffness and dissipation, friction, the hand's PD gains and squeeze, the object's density
+    rule); iiwa_kp (7,) N m/rad and iiwa_kd (7,) N m s/rad of the arm's joint PD (implicit in
+    SAP); object_hulls: V-HACD pieces of the object's collision geometry in physics (fewer
+    than the hand pipeline's 64: contact cost grows with them, and 32 keep the holes open).
+    The robot's own weight is compensated (gravity off for the iiwa and hand instances: an
+    ideal gravity feed-forward); the object's weight is not.
     """
 
-    object_mass: float = 0.15
-    friction: tuple[float, float] = (1.0, 0.8)
-    iiwa_kp: list[float] = field(default_factory=lambda: [2000.0, 2000.0, 1500.0, 1500.0, 800.0, 600.0, 400.0])
+    contact: VerifySettings = field(default_factory=VerifySettings)
+    iiwa_kp: list[float] = field(
+        default_factory=lambda: [2000.0, 2000.0, 1500.0, 1500.0, 800.0, 600.0, 400.0]
+    )
     iiwa_kd: list[float] = field(default_factory=lambda: [120.0, 120.0, 80.0, 80.0, 30.0, 20.0, 12.0])
-    hand_kp: float = 20.0
-    hand_kd: float = 0.2
-    squeeze: float = 0.35
     object_hulls: int = 32
+
+    def to_dict(self) -> dict:
+        return {
+            "contact": self.contact.to_dict(),
+            "iiwa_kp": list(self.iiwa_kp),
+            "iiwa_kd": list(self.iiwa_kd),
+            "object_hulls": self.object_hulls,
+        }
+
+
+def contact_properties(settings: VerifySettings) -> ProximityProperties:
+    """The verification's contact material: point stiffness, SAP relaxation time and the
+    grasp friction on both sides of every contact (Drake's 2ab/(a+b) then gives it back)."""
+    props = ProximityProperties()
+    AddContactMaterial(
+        dissipation=None,
+        point_stiffness=settings.point_stiffness,
+        friction=CoulombFriction(settings.friction, settings.friction),
+        properties=props,
+    )
+    props.AddProperty("material", "relaxation_time", settings.dissipation)
+    return props
 
 
 def add_cell_models(plant, scenario, scene_graph=None) -> dict:
@@ -70,10 +99,16 @@ def add_cell_models(plant, scenario, scene_graph=None) -> dict:
     try:
         ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
     except RuntimeError as exc:
-        raise InputError(f"cell scenario {scenario.name!r}: Drake could not load the models "
-                         f"({str(exc).strip().splitlines()[0]})") from None
+        raise InputError(
+            f"cell scenario {scenario.name!r}: Drake could not load the models "
+            f"({str(exc).strip().splitlines()[0]})"
+        ) from None
     out = {}
-    for role, name in (("robot", scenario.robot), ("hand", scenario.hand_instance), ("table", scenario.table)):
+    for role, name in (
+        ("robot", scenario.robot),
+        ("hand", scenario.hand_instance),
+        ("table", scenario.table),
+    ):
         if not plant.HasModelInstanceNamed(name):
             raise InputError(f"cell scenario {scenario.name!r} has no model instance {name!r}")
         out[role] = plant.GetModelInstanceByName(name)
@@ -82,39 +117,37 @@ def add_cell_models(plant, scenario, scene_graph=None) -> dict:
 
 def _obj_text(mesh) -> str:
     """Wavefront OBJ text of a trimesh with per-vertex normals (the renderer needs them)."""
-    lines = ["v %.9g %.9g %.9g" % tuple(p) for p in np.asarray(mesh.vertices)]
-    lines += ["vn %.6g %.6g %.6g" % tuple(n) for n in np.asarray(mesh.vertex_normals)]
-    lines += ["f %d//%d %d//%d %d//%d" % (a, a, b, b, c, c) for a, b, c in np.asarray(mesh.faces) + 1]
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(mesh.vertices)]
+    lines += [f"vn {x:.6g} {y:.6g} {z:.6g}" for x, y, z in np.asarray(mesh.vertex_normals)]
+    lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in np.asarray(mesh.faces) + 1]
     return "\n".join(lines) + "\n"
 
 
-def mesh_inertia(mesh, mass: float) -> SpatialInertia:
-    """Spatial inertia of a solid of uniform density with the given mass (kg) about the mesh
-    frame's origin; the convex hull stands in for a mesh that is not watertight."""
-    solid = mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
-    density = mass / solid.volume
-    solid = solid.copy()
-    solid.density = density
-    com = np.asarray(solid.center_mass, float)
-    I = np.asarray(solid.moment_inertia, float)  # about the centre of mass, mesh axes
-    return SpatialInertia.MakeFromCentralInertia(mass, com, RotationalInertia(I[0, 0], I[1, 1], I[2, 2],
-                                                                            I[0, 1], I[0, 2], I[1, 2]))
-
-
-def add_object_body(plant, mesh, pieces, mass: float, friction) -> object:
+def add_object_body(plant, mesh, pieces, settings: VerifySettings) -> object:
     """The object as a free rigid body (model instance "object"): convex pieces (list of (n,3)
-    vertex arrays in the mesh frame) as collision geometry, the mesh as its visual."""
+    vertex arrays in the mesh frame) as collision geometry, the mesh as its visual, the
+    verification's mass rule (``object_inertia``)."""
     instance = plant.AddModelInstance(OBJECT)
-    body = plant.AddRigidBody(OBJECT, instance, mesh_inertia(mesh, mass))
-    props = ProximityProperties()
-    props.AddProperty("material", "coulomb_friction", CoulombFriction(*friction))
+    m = object_inertia(mesh, pieces, settings)
+    I = m.inertia
+    inertia = SpatialInertia.MakeFromCentralInertia(
+        m.mass, m.com, RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+    )
+    body = plant.AddRigidBody(OBJECT, instance, inertia)
+    props = contact_properties(settings)
     for i, piece in enumerate(pieces):
-        plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(np.ascontiguousarray(piece.T), f"object_piece_{i}"),
-                                        f"object_piece_{i}", props)
+        plant.RegisterCollisionGeometry(
+            body,
+            RigidTransform(),
+            Convex(np.ascontiguousarray(piece.T), f"object_piece_{i}"),
+            f"object_piece_{i}",
+            props,
+        )
     mem = InMemoryMesh()
     mem.mesh_file = MemoryFile(_obj_text(mesh), ".obj", "object.obj")
-    plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(mem), "object_visual",
-                                 np.array([0.85, 0.55, 0.25, 1.0]))
+    plant.RegisterVisualGeometry(
+        body, RigidTransform(), Mesh(mem), "object_visual", np.array([0.85, 0.55, 0.25, 1.0])
+    )
     return body
 
 
@@ -154,7 +187,7 @@ class Station:
     command: object = None
 
 
-def _pd_gains(plant, instances, physics: PhysicsSettings) -> None:
+def _pd_gains(plant, instances, physics: CellPhysics) -> None:
     """PD gains on every iiwa and hand actuator (plant-internal PD: implicit in SAP). Called
     before Finalize, when actuators are listed by index only."""
     for k in range(plant.num_actuators()):
@@ -163,43 +196,66 @@ def _pd_gains(plant, instances, physics: PhysicsSettings) -> None:
             j = int(act.name().rsplit("_", 1)[-1]) - 1  # iiwa_motor_1 .. iiwa_motor_7
             act.set_controller_gains(PdControllerGains(p=physics.iiwa_kp[j], d=physics.iiwa_kd[j]))
         elif act.model_instance() == instances["hand"]:
-            act.set_controller_gains(PdControllerGains(p=physics.hand_kp, d=physics.hand_kd))
+            act.set_controller_gains(PdControllerGains(p=physics.contact.kp, d=physics.contact.kd))
 
 
-def _hand_friction(plant, scene_graph, hand_instance, friction) -> None:
-    """The hand's collision geometries get the physics friction (pairs combine friction as
-    Drake does: 2 mu_a mu_b / (mu_a + mu_b))."""
+def _contact_material(plant, scene_graph, instances, settings: VerifySettings) -> None:
+    """The hand's and the table's collision geometries get the verification's contact material."""
     inspector = scene_graph.model_inspector()
     sid = plant.get_source_id()
-    for body_index in plant.GetBodyIndices(hand_instance):
-        for gid in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
-            props = ProximityProperties(inspector.GetProximityProperties(gid))
-            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(*friction))
-            scene_graph.AssignRole(sid, gid, props, RoleAssign.kReplace)
+    for role in ("hand", "table"):
+        for body_index in plant.GetBodyIndices(instances[role]):
+            for gid in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
+                props = ProximityProperties(inspector.GetProximityProperties(gid))
+                fresh = contact_properties(settings)
+                for group, name in (
+                    ("material", "coulomb_friction"),
+                    ("material", "point_contact_stiffness"),
+                    ("material", "relaxation_time"),
+                ):
+                    value = fresh.GetProperty(group, name)
+                    if props.HasProperty(group, name):
+                        props.UpdateProperty(group, name, value)
+                    else:
+                        props.AddProperty(group, name, value)
+                scene_graph.AssignRole(sid, gid, props, RoleAssign.kReplace)
 
 
-def build_station(scenario, object_mesh, pieces, X_WO, physics: PhysicsSettings | None = None, *,
-                  cameras: int = 0, meshcat=None, command=None) -> Station:
+def build_station(
+    scenario,
+    object_mesh,
+    pieces,
+    X_WO,
+    physics: CellPhysics | None = None,
+    *,
+    cameras: int = 0,
+    meshcat=None,
+    command=None,
+) -> Station:
     """The station diagram.
 
     Args:
         scenario: CellScenario. object_mesh: trimesh of the object in its own frame (m);
         pieces: its convex pieces (list of (n,3)); X_WO: its initial pose.
-        physics: PhysicsSettings. cameras: how many of the scenario's cameras to add.
+        physics: CellPhysics (its contact settings' time step replaces the scenario's).
+        cameras: how many of the scenario's cameras to add.
         meshcat: a Meshcat to visualise (and record) in, or None.
         command: a LeafSystem with output ports "iiwa_state" and "hand_state" (desired
             positions and velocities of each instance) connected to the plant's PD controllers.
     """
-    physics = physics or PhysicsSettings()
+    physics = physics or CellPhysics()
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    config = copy.copy(scenario.plant_config)
+    config.time_step = physics.contact.time_step
+    config.discrete_contact_approximation = physics.contact.approximation
+    plant, scene_graph = AddMultibodyPlant(config, builder)
     instances = add_cell_models(plant, scenario, scene_graph)
-    body = add_object_body(plant, object_mesh, pieces, physics.object_mass, physics.friction)
+    body = add_object_body(plant, object_mesh, pieces, physics.contact)
     _pd_gains(plant, instances, physics)
     plant.set_gravity_enabled(instances["robot"], False)
     plant.set_gravity_enabled(instances["hand"], False)
     plant.Finalize()
-    _hand_friction(plant, scene_graph, instances["hand"], physics.friction)
+    _contact_material(plant, scene_graph, instances, physics.contact)
     plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
     q_home = np.asarray(scenario.home, float)
     plant.SetDefaultPositions(instances["robot"], q_home)
@@ -216,11 +272,16 @@ def build_station(scenario, object_mesh, pieces, X_WO, physics: PhysicsSettings 
         vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
     if command is not None:
         builder.AddSystem(command)
-        builder.Connect(command.GetOutputPort("iiwa_state"), plant.get_desired_state_input_port(instances["robot"]))
-        builder.Connect(command.GetOutputPort("hand_state"), plant.get_desired_state_input_port(instances["hand"]))
+        builder.Connect(
+            command.GetOutputPort("iiwa_state"), plant.get_desired_state_input_port(instances["robot"])
+        )
+        builder.Connect(
+            command.GetOutputPort("hand_state"), plant.get_desired_state_input_port(instances["hand"])
+        )
     diagram = builder.Build()
-    return Station(diagram, plant, scene_graph, {**instances, "object": body.model_instance()}, body, cams,
-                   vis, command)
+    return Station(
+        diagram, plant, scene_graph, {**instances, "object": body.model_instance()}, body, cams, vis, command
+    )
 
 
 def role_count(scene_graph, role=Role.kProximity) -> int:

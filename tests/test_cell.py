@@ -1,0 +1,325 @@
+"""The robot cell (topo_drake.cell): scenario, perception, IK, arm planning, and one pick.
+
+Truths from outside the code under test: the cloud against the true mesh placed where the
+station put it (trimesh distances), the table plane against the scenario's table top (z = 0),
+IK solutions re-checked by forward kinematics on a fresh context and by trimesh distances to
+the obstacle box, joint-path clearances from SceneGraph on a fresh planning model, the timed
+trajectory's velocities by finite differences against the URDF's limits, and the pick's lift
+from the simulated object's pose.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from topo_drake.cell.scenario import load_cell_scenario  # noqa: E402
+from topo_drake.errors import InputError  # noqa: E402
+
+pytestmark = pytest.mark.xdist_group("drake_cell")
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_cell_scenario()
+
+
+def test_scenario_is_typed_and_complete(scenario):
+    from pydrake.multibody.parsing import ModelDirective
+    from pydrake.systems.sensors import CameraConfig
+
+    assert all(isinstance(d, ModelDirective) for d in scenario.directives)
+    files = [d.add_model.file for d in scenario.directives if d.add_model is not None]
+    assert any(f.startswith("package://drake_models/iiwa_description/") for f in files)
+    assert any("barrett_hand" in f for f in files)
+    assert len(scenario.cameras) == 3 and all(
+        isinstance(c, CameraConfig) and c.depth for c in scenario.cameras
+    )
+    assert scenario.plant_config.discrete_contact_approximation == "sap"
+    assert len(scenario.home) == 7
+
+
+def test_scenario_errors_are_one_line(tmp_path):
+    with pytest.raises(InputError, match="unknown cell scenario 'nope'"):
+        load_cell_scenario("nope")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("scenario:\n  reach: {standoff: [1, 2]}\n")
+    with pytest.raises(InputError, match="malformed") as err:
+        load_cell_scenario(bad)
+    assert "\n" not in str(err.value)
+
+
+def test_hand_adapter_and_workspace(scenario):
+    """The palm sits 6 cm along link 7's z axis, its approach axis along the flange's."""
+    from topo_drake.cell.reach import PlanningModel
+
+    model = PlanningModel(scenario)
+    ctx = model.plant_context()
+    model.plant.SetPositions(ctx, model.full_q(model.home, model.hand.open_u))
+    X7 = model.plant.EvalBodyPoseInWorld(ctx, model.plant.GetBodyByName("iiwa_link_7"))
+    XP = model.plant.EvalBodyPoseInWorld(ctx, model.palm)
+    X7P = X7.inverse() @ XP
+    np.testing.assert_allclose(X7P.translation(), [0, 0, 0.06], atol=1e-12)
+    np.testing.assert_allclose(X7P.rotation().matrix()[:, 2], [0, 0, 1], atol=1e-12)
+    shoulder, radius = model.workspace()
+    # iiwa 14: 0.36 m base to shoulder, 0.42 + 0.40 + 0.126 m to the flange; then the adapter
+    # and a straight Barrett finger (palm 84 mm + 50 + 70 + 50 mm of the D-H table)
+    np.testing.assert_allclose(shoulder, [0, 0, 0.36], atol=1e-9)
+    assert 0.42 + 0.40 + 0.126 + 0.06 + 0.084 < radius < 0.42 + 0.40 + 0.126 + 0.06 + 0.084 + 0.2
+
+
+@pytest.fixture(scope="module")
+def seen_cup(scenario):
+    from topo_drake.cell.perception import render_points, segment_object
+    from topo_drake.cell.station import build_station, place_object
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.objects import get_mesh
+
+    mesh = get_mesh("cup")
+    X_WO = place_object(mesh, 3, scenario.placement)
+    station = build_station(scenario, mesh, convex_decomposition(mesh).pieces, X_WO, cameras=1)
+    raw, names = render_points(station, station.diagram.CreateDefaultContext(), 1)
+    world_mesh = mesh.copy()
+    world_mesh.apply_transform(X_WO.GetAsMatrix4())
+    return raw, segment_object(raw, scenario.perception, 0), world_mesh
+
+
+def test_perception_removes_the_table(seen_cup, scenario):
+    raw, seen, world_mesh = seen_cup
+    # the raw image sees the table: many points on z = 0
+    assert np.sum(np.abs(raw[:, 2]) < 1e-3) > 10000
+    # the fitted plane is the table top of the scenario (z = 0, normal up)
+    np.testing.assert_allclose(seen.plane[:3], [0, 0, 1], atol=5e-3)
+    assert abs(seen.plane[3]) < 2e-3
+    # nothing of the table is left: every point above it, none outside the cup's footprint
+    assert seen.points[:, 2].min() > scenario.perception.above_plane - 1e-3
+    lo, hi = world_mesh.bounds
+    assert np.all(seen.points[:, :2] >= lo[:2] - 2e-3) and np.all(seen.points[:, :2] <= hi[:2] + 2e-3)
+    assert seen.counts["above_table"] < 0.2 * seen.counts["cropped"]
+
+
+def test_perceived_cloud_is_on_the_mesh_in_the_world_frame(seen_cup):
+    import trimesh
+
+    _, seen, world_mesh = seen_cup
+    assert len(seen.points) > 2000
+    _, d, _ = trimesh.proximity.closest_point(world_mesh, seen.points[::3])
+    assert d.max() < 0.002
+
+
+def test_depth_to_points_is_the_pinhole_model():
+    """A pixel's point projects back to that pixel (the camera's intrinsics, independently)."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.systems.sensors import CameraInfo
+
+    from topo_drake.cell.perception import depth_to_points
+
+    info = CameraInfo(8, 6, 10.0, 12.0, 3.5, 2.5)
+    depth = np.full((6, 8), np.inf)
+    depth[1, 5] = 2.0
+    X = RigidTransform(RotationMatrix.MakeZRotation(0.3), [1.0, 2.0, 3.0])
+    p = depth_to_points(depth, info, X)
+    assert p.shape == (1, 3)
+    p_C = X.inverse() @ p[0]
+    assert p_C[2] == pytest.approx(2.0)
+    assert 10.0 * p_C[0] / p_C[2] + 3.5 == pytest.approx(5)
+    assert 12.0 * p_C[1] / p_C[2] + 2.5 == pytest.approx(1)
+
+
+@pytest.fixture(scope="module")
+def box_model(scenario):
+    """The planning model with a 10 x 30 x 35 cm box on the table at x = 0.6 m."""
+    import trimesh
+
+    from topo_drake.cell.reach import PlanningModel
+
+    box = trimesh.creation.box(extents=[0.1, 0.3, 0.35])
+    box.apply_translation([0.6, 0.0, 0.175])
+    return PlanningModel(scenario, [np.asarray(box.vertices)]), box
+
+
+def _palm_down(y):
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    return RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.6, y, 0.25])
+
+
+def test_ik_constraints_hold(box_model, scenario):
+    import trimesh
+
+    from topo_drake.cell.reach import solve_ik
+
+    model, box = box_model
+    X = _palm_down(0.33)
+    res = solve_ik(model, X, model.hand.open_u, scenario.reach, model.seeds(4, np.random.default_rng(0)))
+    assert res.ok, res.reason
+    # forward kinematics on a fresh context of the plant
+    ctx = model.plant.CreateDefaultContext()
+    model.plant.SetPositions(ctx, model.full_q(res.q, model.hand.open_u))
+    XP = model.plant.EvalBodyPoseInWorld(ctx, model.palm)
+    tol = scenario.reach.position_tolerance
+    assert np.abs(XP.translation() - X.translation()).max() <= tol + 1e-6
+    angle = XP.rotation().InvertAndCompose(X.rotation()).ToAngleAxis().angle()
+    assert angle <= scenario.reach.orientation_tolerance + 1e-6
+    # joint limits of the URDF
+    assert np.all(res.q >= model.q_lower) and np.all(res.q <= model.q_upper)
+    # minimum distance: every hand link origin and the palm outside the box by more than the
+    # bound (trimesh, independent of SceneGraph), and SceneGraph's own minimum
+    origins = [
+        model.plant.EvalBodyPoseInWorld(ctx, model.plant.get_body(b)).translation()
+        for b in model.plant.GetBodyIndices(model.instances["hand"])
+    ]
+    assert np.all(trimesh.proximity.signed_distance(box, np.array(origins)) < -scenario.reach.min_distance)
+    assert model.min_distance(res.q, model.hand.open_u) >= scenario.reach.min_distance - 1e-4
+    # a pose 2 m away: no solution, with the reason
+    far = solve_ik(
+        model, _palm_down(2.0), model.hand.open_u, scenario.reach, model.seeds(2, np.random.default_rng(0))
+    )
+    assert not far.ok and "out of the arm's reach" in far.reason
+
+
+def test_joint_path_avoids_a_box_in_the_way(box_model, scenario):
+    from topo_drake.cell.motion import Clearance, plan_joint_path, time_parametrize
+    from topo_drake.cell.reach import PlanningModel, solve_ik
+
+    model, box = box_model
+    u = model.hand.open_u
+    rng = np.random.default_rng(1)
+    a = solve_ik(model, _palm_down(0.33), u, scenario.reach, model.seeds(4, rng))
+    b = solve_ik(model, _palm_down(-0.33), u, scenario.reach, model.seeds(4, rng))
+    assert a.ok and b.ok
+    checker = Clearance(model, u, scenario.planner.clearance, scenario.planner.resolution)
+    assert not checker.motion_free(a.q, b.q)  # the straight joint motion hits the box
+    path = plan_joint_path(model, a.q, b.q, u, scenario.planner, seed=0)
+    assert path.ok, path.reason
+    np.testing.assert_allclose(path.waypoints[0], a.q)
+    np.testing.assert_allclose(path.waypoints[-1], b.q)
+    traj = time_parametrize(model, path.waypoints, 0.6, 0.4, checker=checker)
+    t = np.linspace(0, traj.end_time(), 400)
+    Q = traj.vector_values(t).T
+    np.testing.assert_allclose(Q[0], a.q, atol=1e-6)
+    np.testing.assert_allclose(Q[-1], b.q, atol=1e-6)
+    # clearance re-checked on a fresh planning model with the same box (SceneGraph)
+    fresh = PlanningModel(scenario, [np.asarray(box.vertices)])
+    assert min(fresh.min_distance(q, u) for q in Q) > 0.0
+    # velocities by finite differences within the scaled URDF limits
+    V = np.diff(Q, axis=0) / np.diff(t)[:, None]
+    assert np.all(np.abs(V) <= 0.6 * model.v_max * 1.02 + 1e-6)
+
+
+def test_unreachable_object_is_one_line_exit_2(tmp_path, capsys):
+    from topo_drake.cli import main
+
+    far = tmp_path / "far.yaml"
+    text = open(load_cell_scenario().path).read()
+    table = "      X_PC:\n        translation: [0.65, 0.0, 0.0]"
+    assert table in text
+    text = text.replace(table, "      X_PC:\n        translation: [1.45, 0.0, 0.0]")  # the table moves away
+    camera = "translation: [1.15, 0.0, 0.55]"
+    assert camera in text
+    text = text.replace(camera, "translation: [2.0, 0.0, 0.55]")  # and the camera with it
+    text += (
+        "  placement: {region_lo: [1.45, -0.05], region_hi: [1.5, 0.05]}\n"
+        "  perception: {crop_lo: [0.4, -0.4, -0.01], crop_hi: [1.8, 0.4, 0.3]}\n"
+    )
+    far.write_text(text)
+    assert main(["pick", "cup", "--scenario", str(far)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("topo-drake: error: cup is outside the arm's workspace")
+
+
+def test_pick_usage_errors_are_one_line(capsys):
+    from topo_drake.cli import main
+
+    assert main(["pick", "cup", "--views", "4"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["topo-drake: error: --views must be 1 to 3 (the scenario's cameras), got 4"]
+    assert main(["pick", "no_such_object"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "neither a mesh file nor a built-in object" in err[0]
+
+
+# ----------------------------------------------------------------------------- one full pick
+PICK_SEED = int(os.environ.get("TOPO_DRAKE_PICK_SEED", "0"))
+
+
+@pytest.fixture(scope="module")
+def cup_pick(tmp_path_factory):
+    """The full pipeline once: `topo-drake pick cup` with JSON and HTML (several minutes on a
+    loaded machine; every pick test below reads this one run)."""
+    from topo_drake.cli import main
+
+    out = tmp_path_factory.mktemp("pick")
+    status = main(
+        [
+            "pick",
+            "cup",
+            "--seed",
+            str(PICK_SEED),
+            "--json",
+            str(out / "pick.json"),
+            "--html",
+            str(out / "pick.html"),
+        ]
+    )
+    return status, json.loads((out / "pick.json").read_text()), out / "pick.html"
+
+
+def test_pick_lifts_the_cup(cup_pick):
+    status, data, _ = cup_pick
+    assert status == 0 and data["success"]
+    best = data["attempts"][data["picked"]]
+    assert best["reachable"] and best["planned"] and best["executed"] and best["lifted"]
+    assert best["execution"]["lift"] >= 0.15 and best["execution"]["in_hand"]
+    # the JSON records the scenario, seed, object pose, cloud size and every attempt
+    assert data["scenario"]["name"] == "cell" and "directives" in data["scenario"]["yaml"]
+    assert data["seed"] == PICK_SEED and len(data["object_pose"]) == 7
+    assert data["cloud"]["points"] > 1000
+    assert data["summary"]["hypotheses"] == len(data["attempts"]) > 0
+    for a in data["attempts"]:
+        assert a["reachable"] or a["reason"]
+
+
+def test_pick_recording_opens_in_chromium(cup_pick):
+    """The recording is a real Meshcat scene once the viewer's JavaScript runs (headless
+    Chromium's DOM): the robot, the hand, the table and the object, with playback controls."""
+    import tempfile
+
+    _, _, html = cup_pick
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)")
+    with tempfile.TemporaryDirectory() as profile:
+        proc = subprocess.run(
+            [
+                exe,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                "--virtual-time-budget=5000",
+                "--dump-dom",
+                html.resolve().as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env={**os.environ, "HOME": profile},
+        )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    dom, text = proc.stdout, html.read_text()
+    checkbox = 'class="meshcat-visibility-checkbox"'
+    assert checkbox not in text and dom.count(checkbox) > 20
+    names = ["iiwa", "iiwa_link_7", "hand", "palm", "f3_distal", "table", "object"]
+    missing = [n for n in names if f">{n}<" not in dom]
+    assert not missing, missing
+    assert ">play<" in dom and ">pause<" in dom and ">play<" not in text

@@ -1,0 +1,112 @@
+"""Benchmark of the robot-cell pick (``topo-drake pick``): success counts and stage times.
+
+For every object and seed, one pick with the default options (one view, 3 attempts): the
+object in the seed's stable pose on the table, camera -> loops -> hand hypotheses ->
+reachability -> OMPL/Toppra -> execution in physics. Success: the object ends >= 15 cm above
+its start and in the hand. Reported per object: picks that lifted the object (which loop
+the hand closed round is in each pick's JSON, not judged here), the median seconds of every
+stage and of the whole pick, and the slowest pick (target: <= 60 s of wall time on 2 cores). The
+machine's load average is printed with the results, since the stage times scale with it.
+
+Targets (seeds 0-9): cup >= 8/10, double torus and scissors >= 7/10, the YCB mug at 2.5x
+>= 7/10.
+
+Usage: python benchmarks/pick.py [--objects cup,double_torus,scissors,ycb_mug@2.5]
+       [--seeds 0-9] [--views 1] [--attempts 3] [--workers 2] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+
+DEFAULT_OBJECTS = "cup,double_torus,scissors,ycb_mug@2.5"
+
+
+def _seeds(text: str) -> list[int]:
+    if "-" in text:
+        a, b = text.split("-")
+        return list(range(int(a), int(b) + 1))
+    return [int(x) for x in text.split(",")]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--objects", default=DEFAULT_OBJECTS, help="comma list; NAME@SCALE scales the object")
+    ap.add_argument("--seeds", default="0-9")
+    ap.add_argument("--views", type=int, default=1)
+    ap.add_argument("--attempts", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", default=None, help="write every pick's summary here")
+    args = ap.parse_args()
+
+    from topo_drake.cell.pick import STAGES, pick
+    from topo_drake.errors import TopoDrakeError
+    from topo_drake.report import format_table
+
+    rows, records = [], []
+    for spec in args.objects.split(","):
+        name, _, scale = spec.partition("@")
+        scale = float(scale) if scale else 1.0
+        per = []
+        for seed in _seeds(args.seeds):
+            t0 = time.perf_counter()
+            load0 = os.getloadavg()[0]
+            try:
+                r = pick(
+                    name,
+                    seed=seed,
+                    views=args.views,
+                    attempts=args.attempts,
+                    scale=scale,
+                    workers=args.workers,
+                )
+                rec = {
+                    "object": spec,
+                    "seed": seed,
+                    "success": r.success,
+                    **r.counts(),
+                    "seconds": r.seconds,
+                    "error": "",
+                }
+            except TopoDrakeError as exc:
+                rec = {
+                    "object": spec,
+                    "seed": seed,
+                    "success": False,
+                    "seconds": {"total": time.perf_counter() - t0},
+                    "error": str(exc),
+                }
+            rec["load"] = round((load0 + os.getloadavg()[0]) / 2, 1)
+            per.append(rec)
+            records.append(rec)
+            print(
+                json.dumps(
+                    {k: rec[k] for k in ("object", "seed", "success", "error", "load")}
+                    | {"total_s": round(rec["seconds"]["total"], 1)}
+                ),
+                flush=True,
+            )
+        row = {
+            "object": spec,
+            "picks": len(per),
+            "lifted": sum(r["success"] for r in per),
+            "errors": sum(bool(r["error"]) for r in per),
+        }
+        for s in (*STAGES, "total"):
+            row[f"median {s} (s)"] = round(float(np.median([r["seconds"].get(s, 0.0) for r in per])), 1)
+        row["max total (s)"] = round(max(r["seconds"]["total"] for r in per), 1)
+        row["load avg"] = round(float(np.mean([r["load"] for r in per])), 1)
+        rows.append(row)
+    print(format_table(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(records, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

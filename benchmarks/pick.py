@@ -3,8 +3,8 @@
 For every object and seed, one pick with the default options (one view, 3 attempts): the
 object in the seed's stable pose on the table, camera -> loops -> hand hypotheses ->
 reachability -> OMPL/Toppra -> execution in physics. Success: the object ends >= 15 cm above
-its start and in the hand. Reported per object: picks that lifted the object (which loop
-the hand closed round is in each pick's JSON, not judged here), the median seconds of every
+its start and in the hand. Reported per object: picks that lifted the object (for the cup
+also how many by its handle: the grasped loop lies outside the cup's body), the median seconds of every
 stage and of the whole pick, and the slowest pick (target: <= 60 s of wall time on 2 cores). The
 machine's load average is printed with the results, since the stage times scale with it.
 
@@ -32,6 +32,20 @@ def _seeds(text: str) -> list[int]:
         a, b = text.split("-")
         return list(range(int(a), int(b) + 1))
     return [int(x) for x in text.split(",")]
+
+
+def by_handle(result) -> bool | None:
+    """Whether the cup was lifted by a loop round its handle: the loop's vertices, in the cup's
+    own frame (handle on +x, body radius ``objects.CUP["radius"]``), lie outside the body."""
+    from topo_drake.objects import CUP
+    from topo_drake.scene import as_pose
+
+    if not result.success:
+        return None
+    loop = np.asarray(result.loops[result.attempts[result.picked].loop]["vertices"])
+    X_OW = as_pose(result.object_pose).inverse()
+    local = loop @ X_OW.rotation().matrix().T + X_OW.translation()
+    return bool(np.median(local[:, 0]) > CUP["radius"])
 
 
 def main() -> None:

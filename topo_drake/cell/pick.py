@@ -71,7 +71,7 @@ class PickResult:
     views: list
     object_pose: list
     cloud: dict
-    loops: int
+    loops: list
     attempts: list
     success: bool
     seconds: dict
@@ -449,7 +449,7 @@ def pick(
                         model, approach, tm.approach_velocity_scale, tm.acceleration_scale, tm.gridpoints
                     ),
                     time_parametrize(
-                        model, lift, tm.approach_velocity_scale, tm.acceleration_scale, tm.gridpoints
+                        model, lift, tm.lift_velocity_scale, tm.acceleration_scale, tm.gridpoints
                     ),
                 ]
                 a.plan.update(
@@ -516,7 +516,10 @@ def pick(
         names,
         pose_to_list(X_WO),
         seen.to_dict(),
-        len(loops.loops),
+        [
+            {"vertices": lp.vertices.tolist(), "graspable": bool(lp.graspable), "length": float(lp.length)}
+            for lp in loops.loops
+        ],
         found,
         picked is not None,
         seconds,

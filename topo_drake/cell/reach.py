@@ -30,7 +30,6 @@ from pydrake.systems.framework import DiagramBuilder
 from topo_drake.cell.station import add_cell_models
 from topo_drake.hands import get_hand
 
-
 #: The iiwa body whose origin lies on the axes of joints 1 and 2 (the shoulder).
 SHOULDER = "iiwa_link_2"
 

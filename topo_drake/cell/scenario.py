@@ -94,12 +94,15 @@ class ArmPlanner:
 
 @dataclass
 class Timing:
-    """Time parametrisation with Drake's Toppra: fractions of the iiwa's joint velocity and
-    acceleration limits (the URDF's), and Toppra's grid points per path."""
+    """Time parametrisation with Drake's Toppra: fractions of the iiwa's joint velocity limits
+    (the URDF's) on the way to the pre-grasp, on the straight final approach and on the lift
+    (slow, so the held object is not jerked), of its acceleration limits, and Toppra's grid
+    points per path."""
 
     velocity_scale: float = 0.6
     acceleration_scale: float = 0.4
     approach_velocity_scale: float = 0.25
+    lift_velocity_scale: float = 0.1
     gridpoints: int = 200
 
 

@@ -18,6 +18,7 @@ random position in the scenario's placement region.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -48,20 +49,29 @@ log = logging.getLogger(__name__)
 OBJECT = "object"
 
 
+#: Squeeze (rad) of the closing coordinates past the auto-grasp configuration in the cell.
+SQUEEZE = 0.3
+
+
 @dataclass
 class CellPhysics:
     """Physics of the pick: the verification's contact and hand settings, plus the arm's.
 
     contact: ``topo_drake.verify.settings.PhysicsSettings`` (time step, SAP point contact
     stiffness and dissipation, friction, the hand's PD gains and squeeze, the object's density
-    rule); iiwa_kp (7,) N m/rad and iiwa_kd (7,) N m s/rad of the arm's joint PD (implicit in
-    SAP); object_hulls: V-HACD pieces of the object's collision geometry in physics (fewer
-    than the hand pipeline's 64: contact cost grows with them, and 32 keep the holes open).
-    The robot's own weight is compensated (gravity off for the iiwa and hand instances: an
-    ideal gravity feed-forward); the object's weight is not.
+    rule) with one change: the squeeze is ``SQUEEZE`` rad, not the hold test's 0.05 rad (with
+    0.05 rad, 1 N m per proximal joint, the 0.42 kg cup slips out of the hand while the arm
+    lifts it: seed 0 of ``topo-drake pick cup``; 0.3 rad holds it). iiwa_kp (7,) N m/rad and
+    iiwa_kd (7,) N m s/rad of the arm's joint PD (implicit in SAP); object_hulls: V-HACD pieces
+    of the object's collision geometry in physics (fewer than the hand pipeline's 64: contact
+    cost grows with them, and 32 keep the holes open). The robot's own weight is compensated
+    (gravity off for the iiwa and hand instances: an ideal gravity feed-forward); the object's
+    weight is not.
     """
 
-    contact: VerifySettings = field(default_factory=VerifySettings)
+    contact: VerifySettings = field(
+        default_factory=lambda: dataclasses.replace(VerifySettings(), squeeze=SQUEEZE)
+    )
     iiwa_kp: list[float] = field(
         default_factory=lambda: [2000.0, 2000.0, 1500.0, 1500.0, 800.0, 600.0, 400.0]
     )

@@ -96,7 +96,7 @@ def cmd_pick(args) -> int:
     if not args.quiet:
         print(
             f"{result.object}: seed {result.seed}, {result.cloud['points']} points from "
-            f"{', '.join(result.views)}, {result.loops} loops"
+            f"{', '.join(result.views)}, {len(result.loops)} loops"
         )
         print(format_table(pick_rows(result)))
         if result.success:

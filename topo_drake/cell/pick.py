@@ -260,7 +260,8 @@ def pick(
     from topo_drake.grasp import generate_grasp_hypotheses
     from topo_drake.hands import get_hand
     from topo_drake.planning import configure_ompl_output
-    from topo_drake.scene import as_pose, load_scenario, pose_to_list
+    from topo_drake.poses import as_pose, pose_to_list
+    from topo_drake.scenario import load_scenario
     from topo_drake.topology import find_loops
 
     configure_ompl_output(verbose)
@@ -282,7 +283,7 @@ def pick(
     t = time.perf_counter()
     bar.stage("scene")
     name, mesh = load_object_mesh(object_name, scale)
-    vhacd = dict(load_scenario(sc.hand_scenario).object.get("vhacd") or {})
+    vhacd = load_scenario(sc.hand_scenario).object.vhacd.to_kwargs()
     true_pieces = convex_decomposition(mesh, {**vhacd, "maxConvexHulls": physics.object_hulls}).pieces
     X_WO = place_object(mesh, seed, sc.placement)
     station = build_station(sc, mesh, true_pieces, X_WO, physics, cameras=int(views))

@@ -27,6 +27,9 @@ from topo_drake.errors import TopoDrakeError
 #: The last metres of the straight final approach are not checked against the seen object:
 #: the hypothesis' palm pose is the auto-grasp's, in contact.
 FREE_END = 0.01
+#: Where the recording's viewer looks from and at (m, world): the table in front of the iiwa.
+VIEWER_CAMERA = np.array([1.25, -0.95, 0.75])
+VIEWER_TARGET = np.array([0.5, 0.0, 0.2])
 STAGES = ("scene", "perception", "loops", "hypotheses", "reachability", "planning", "execution")
 
 
@@ -491,6 +494,7 @@ def pick(
             a.reason = ex.reason
         if meshcat is not None and html_path is not None:
             ex.station.meshcat_visualizer.PublishRecording()
+            meshcat.SetCameraPose(VIEWER_CAMERA, VIEWER_TARGET)
             html = meshcat.StaticHtml()
         t = lap("execution", t)
         bar.step()

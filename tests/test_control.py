@@ -14,10 +14,10 @@ from topo_drake.control.controllers import (
 from topo_drake.control.diagram import GraspDiagram, StopRule
 from topo_drake.control.task_map import SegmentTarget, collision_potential, evaluate_task_map
 from topo_drake.grasp import subdivide_loop
-from topo_drake.planning import initial_configuration
 from topo_drake.invariants import projected_winding
 from topo_drake.io import load_points
 from topo_drake.objects import get_mesh
+from topo_drake.planning import initial_configuration
 from topo_drake.topology import find_loops, segment_frames
 
 pytestmark = pytest.mark.xdist_group("drake_torus")
@@ -135,8 +135,10 @@ def test_every_system_has_named_ports(torus_setup):
             assert not sub.get_output_port(i).get_name().startswith("y"), sub.get_name()
     assert names <= seen
     tm = system.task_map
-    assert [tm.get_input_port(i).get_name() for i in range(tm.num_input_ports())] == ["hand_positions", "query_object"]
-    assert {tm.get_output_port(i).get_name() for i in range(tm.num_output_ports())} >= {"task_coordinates", "task_jacobian"}
+    inputs = [tm.get_input_port(i).get_name() for i in range(tm.num_input_ports())]
+    outputs = {tm.get_output_port(i).get_name() for i in range(tm.num_output_ports())}
+    assert inputs == ["hand_positions", "query_object"]
+    assert outputs >= {"task_coordinates", "task_jacobian"}
     ctrl = system.controller
     assert ctrl.GetOutputPort("hand_positions") is not None
     assert isinstance(ctrl, DiffIKController)
@@ -164,7 +166,8 @@ def test_scenario_sections_configure_the_diagram(tmp_path):
                     "  signed_distance: {collision_distance: 0.008}\n")
     mesh = get_mesh("torus")
     system = GraspDiagram(mesh, decomposition=convex_decomposition(mesh), scenario=path)
-    assert system.controller.params.delta == 0.5 and system.controller.params.period == ControllerParams().period
+    params = system.controller.params
+    assert params.delta == 0.5 and params.period == ControllerParams().period
     assert system.stop_rule.window == 50 and system.planner_options["time_budget"] == 1.5
     assert system.task_map._d0 == 0.008
 
@@ -182,8 +185,8 @@ def test_safety_filter_is_the_exact_projection():
         A, d, dp = rng.normal(size=(K, 10)), rng.uniform(0.002, 0.02, K), rng.normal(size=10)
         b = -p.damping * (d - p.clearance) / p.period
         x = ctrl.safe_step(dp, d, A)
-        ref = minimize(lambda z: 0.5 * np.sum((z - dp) ** 2), dp, method="SLSQP",
-                       constraints=[{"type": "ineq", "fun": lambda z: A @ z - b}],
+        ref = minimize(lambda z, dp=dp: 0.5 * np.sum((z - dp) ** 2), dp, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": lambda z, A=A, b=b: A @ z - b}],
                        options={"ftol": 1e-12, "maxiter": 500}).x
         np.testing.assert_allclose(x, ref, atol=1e-6)
         assert np.all(A @ x >= b - 1e-7)

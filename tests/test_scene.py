@@ -63,7 +63,8 @@ def test_scenarios_listed_and_parsed():
     assert sc.signed_distance.collision_distance == 0.01  # paper Sec. III-C: 1 cm
     assert (sc.planner.time_budget, sc.planner.clearance) == (DEFAULT_TIME_BUDGET, DEFAULT_CLEARANCE)
     raw = (resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
-    assert not {"controller", "stop_rule", "planner", "vhacd", "signed_distance"} & set(yaml.safe_load(raw)["scenario"])
+    written = set(yaml.safe_load(raw)["scenario"])
+    assert not {"controller", "stop_rule", "planner", "vhacd", "signed_distance"} & written
 
 
 def test_scenario_round_trips_through_its_dict_and_yaml(tmp_path):
@@ -89,9 +90,11 @@ def test_scenario_round_trips_through_its_dict_and_yaml(tmp_path):
     ("scenario:\n  hand: barrett\n  stop_rule:\n    windw: 3\n", r"unknown key scenario.stop_rule.windw"),
     ("scenario:\n  hand: barrett\n  object:\n    vhacd:\n      hulls: 3\n",
      r"unknown key scenario.object.vhacd.hulls"),
-    ("scenario:\n  hand: barrett\n  directives:\n  - add_modl: {}\n", r"unknown key scenario.directives.0.add_modl"),
+    ("scenario:\n  hand: barrett\n  directives:\n  - add_modl: {}\n",
+     r"unknown key scenario.directives.0.add_modl"),
     ("scenario:\n  hand: barrett\n  controller:\n    delta: lots\n", r"a value has the wrong type"),
-    ("scenario:\n  hand: barrett\n  controller:\n    delta: -1\n", r"controller parameter delta must be positive"),
+    ("scenario:\n  hand: barrett\n  controller:\n    delta: -1\n",
+     r"controller parameter delta must be positive"),
     ("scenario:\n  hand: barrett\n  stop_rule:\n    window: 0\n", r"stop_rule window must be a positive"),
     ("scenario:\n  planner:\n    planner: prm\n  hand: barrett\n", r"planner.planner must be one of"),
     ("hand: barrett\n", r"has no top-level 'scenario' key"),
@@ -117,7 +120,7 @@ def test_scenario_errors(tmp_path):
 
 
 def test_object_input_errors(torus_scene):
-    with pytest.raises(GeometryError, match=r"object must be a trimesh.Trimesh or a \(vertices, faces\) pair"):
+    with pytest.raises(GeometryError, match=r"object must be a trimesh.Trimesh or a \(vertices, faces\)"):
         HandScene(np.zeros((10, 3)))
     with pytest.raises(GeometryError, match=r"object mesh needs \(N>=4, 3\) vertices"):
         convex_decomposition((np.zeros((2, 3)), np.zeros((4, 3), int)))
@@ -185,7 +188,8 @@ def _random_outside_configs(scene, rng, n, lo=0.003, hi=0.03):
     out = []
     for _ in range(4000):
         q = rng.normal(size=4)
-        X = RigidTransform(Quaternion(q / np.linalg.norm(q)), rng.uniform([-0.25, -0.25, -0.2], [0.25, 0.25, 0.2]))
+        x = rng.uniform([-0.25, -0.25, -0.2], [0.25, 0.25, 0.2])
+        X = RigidTransform(Quaternion(q / np.linalg.norm(q)), x)
         u = rng.uniform(hand.u_lower, hand.u_upper)
         scene.set_configuration(X, u)
         r = scene.signed_distance(0.05)
@@ -262,7 +266,8 @@ def test_signed_distance_jacobian_matches_finite_differences(torus_scene):
                 tol = 2e-4 * (1 + np.linalg.norm(step))
                 if link in curved:
                     tol += np.linalg.norm(step[3:6]) * 1e-4 / r.distances[k]
-                ahead, back = vals[0].distances[ks[0]] - r.distances[k], r.distances[k] - vals[1].distances[ks[1]]
+                ahead = vals[0].distances[ks[0]] - r.distances[k]
+                back = r.distances[k] - vals[1].distances[ks[1]]
                 if abs(ahead - back) / h > tol:
                     continue  # not differentiable here: the closest piece or feature switches
                 fd = (ahead + back) / (2 * h)
@@ -325,7 +330,8 @@ def test_task_kinematics_equals_separate_calls(torus_scene, max_distance):
     """The combined query returns bit-identical results to the four separate calls."""
     rng = np.random.default_rng(8)
     configs = _random_outside_configs(torus_scene, rng, 6, -0.004, max_distance)
-    configs += [(RigidTransform([0.0, 0.0, z]), torus_scene.hand.open_u, None) for z in (0.3, 1.0)]  # no pairs
+    # far away: no pairs
+    configs += [(RigidTransform([0.0, 0.0, z]), torus_scene.hand.open_u, None) for z in (0.3, 1.0)]
     with_pairs = 0
     for X, u, _ in configs:
         torus_scene.set_configuration(X, u)
@@ -343,13 +349,15 @@ def test_task_kinematics_equals_separate_calls(torus_scene, max_distance):
 
 def test_task_kinematics_with_external_context_and_errors(torus_scene):
     ((X, u, _),) = _random_outside_configs(torus_scene, np.random.default_rng(2), 1, 0.002, 0.015)
-    torus_scene.set_configuration(RigidTransform(), torus_scene.hand.open_u)  # the scene's own context elsewhere
+    # the scene's own context elsewhere
+    torus_scene.set_configuration(RigidTransform(), torus_scene.hand.open_u)
     ctx = torus_scene.plant.CreateDefaultContext()
     torus_scene.set_configuration(X, u, plant_context=ctx)
     diagram_ctx = torus_scene.diagram.CreateDefaultContext()
     torus_scene.plant.SetPositions(torus_scene.plant.GetMyMutableContextFromRoot(diagram_ctx),
                                    torus_scene.plant.GetPositions(ctx))
-    qo = torus_scene.scene_graph.get_query_output_port().Eval(torus_scene.scene_graph.GetMyContextFromRoot(diagram_ctx))
+    sg = torus_scene.scene_graph
+    qo = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(diagram_ctx))
     curves, jacs, x_palm, J_palm, sd = torus_scene.task_kinematics(ctx, qo, 0.02)
     assert sd.links, "pose should be near the torus"
     _assert_sd_equal(sd, torus_scene.signed_distance(0.02, query_object=qo, plant_context=ctx))
@@ -399,9 +407,11 @@ def test_other_world_geometry_is_not_the_object(torus):
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     plant_ctx = scene.plant.CreateDefaultContext()
-    q = scene.set_configuration(RigidTransform([0.0, 0.0, -0.45]), scene.hand.open_u, plant_ctx)  # palm 5 cm above the floor
+    # the palm 5 cm above the floor
+    q = scene.set_configuration(RigidTransform([0.0, 0.0, -0.45]), scene.hand.open_u, plant_ctx)
     diagram.get_input_port(0).FixValue(ctx, q)
     qo = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
     assert any(True for _ in qo.ComputeSignedDistancePairwiseClosestPoints(0.1))  # the floor pairs exist ...
-    assert scene.signed_distance(0.1, query_object=qo, plant_context=plant_ctx).links == []  # ... and are dropped
+    # ... and are dropped
+    assert scene.signed_distance(0.1, query_object=qo, plant_context=plant_ctx).links == []
     assert scene.task_kinematics(plant_ctx, qo, 0.1)[4].links == []

@@ -99,7 +99,12 @@ def add_batch_parser(sub, parents) -> None:
     g.add_argument("--approach", choices=APPROACHES, default=APPROACHES[0])
     g.add_argument("--controller", choices=CONTROLLER_NAMES, default="diffik")
     g.add_argument("--hand", default="barrett", help="hand model (default barrett)")
-    g.add_argument("--scenario", default="barrett", metavar="FILE", help="scenario name or YAML file")
+    g.add_argument(
+        "--scenario",
+        default=None,
+        metavar="FILE",
+        help="scenario name or YAML file (default: the hand's own)",
+    )
     g.add_argument(
         "--segment-length",
         type=_positive,
@@ -120,7 +125,7 @@ def cmd_batch(args) -> int:
     from topo_drake.batch.tasks import BatchOptions, verification_available
     from topo_drake.errors import ParameterError
     from topo_drake.hands import get_hand
-    from topo_drake.scene import load_scenario
+    from topo_drake.scene import load_scenario, scenario_for
 
     if args.noise is not None and not args.noise >= 0:
         raise ParameterError(f"--noise must be >= 0 metres, got {args.noise}")
@@ -146,7 +151,9 @@ def cmd_batch(args) -> int:
         verify=args.verify,
         escape_budget=args.escape_budget,
     )
-    load_scenario(args.scenario)  # a bad scenario is a usage error, before Ray starts
+    load_scenario(
+        scenario_for(opts.hand, args.scenario)
+    )  # a bad scenario is a usage error, before Ray starts
     quiet = bool(getattr(args, "quiet", False))
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:

@@ -156,8 +156,10 @@ def object_row(
     }
 
 
-def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seconds: float):
-    """(grasps.json data, GraspResult summary) of a run, as ``topo-drake grasp`` writes them."""
+def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seconds: float, scenario):
+    """(grasps.json data, GraspResult summary) of a run, as ``topo-drake grasp`` writes them,
+    with the ``input_options`` that ``topo-drake verify`` rebuilds the object from (a built-in
+    name or the input's path as the batch was given it)."""
     from topo_drake.grasp import GraspResult
 
     hyps = sorted((r for r in results), key=lambda r: (r["hypothesis"].loop, r["hypothesis"].segment))
@@ -183,4 +185,16 @@ def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seco
         for d, r in zip(data["hypotheses"], accepted):
             d["verification"] = r["verification"]
     data.update({"input": job.source, "object_id": job.object_id, "seed": seed})
+    path = getattr(scenario, "path", None)
+    data["input_options"] = {
+        "input": job.source,
+        "points": opts.points,
+        "noise": opts.noise,
+        "seed": seed,
+        "view": None,
+        "scale": 1.0,
+        "epsilon": float(meta["loops"].epsilon),
+        "hand": opts.hand,
+        "scenario": str(path) if path else scenario.name,
+    }
     return data, result.summary()

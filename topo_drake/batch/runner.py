@@ -67,7 +67,10 @@ def start_ray(address: str | None, cpus: int | None, object_store_mb: int | None
             import topo_drake
 
             env = {k: os.environ[k] for k in ("TOPO_DRAKE_DRAKE_MODELS",) if k in os.environ}
-            runtime_env = {"py_modules": [os.path.dirname(topo_drake.__file__)], **({"env_vars": env} if env else {})}
+            runtime_env = {
+                "py_modules": [os.path.dirname(topo_drake.__file__)],
+                **({"env_vars": env} if env else {}),
+            }
             ray.init(address=address, runtime_env=runtime_env, **common)
         else:
             from topo_drake.grasp import default_workers
@@ -129,9 +132,9 @@ def run_batch(
     """
     from topo_drake import __version__
     from topo_drake.report import write_json
-    from topo_drake.scene import load_scenario
+    from topo_drake.scene import load_scenario, scenario_for
 
-    scenario = load_scenario(opts.scenario)
+    scenario = load_scenario(scenario_for(opts.hand, opts.scenario))
     options_sha, options_text = options_digest(opts, scenario)
     dataset = Dataset(out)
     dataset.create()
@@ -223,7 +226,7 @@ def _schedule(todo, opts, scenario, options_sha, options_text, dataset, summary,
                     progress.hypothesis_done()
                     summary.hypotheses += 1
                 if run.meta is not None and not run.pending:
-                    status = _finish(run, opts, options_sha, options_text, dataset)
+                    status = _finish(run, opts, scenario, options_sha, options_text, dataset)
                     summary.status[status] = summary.status.get(status, 0) + 1
                     in_flight.remove(run)
                     progress.run_done(
@@ -273,7 +276,7 @@ def _hypothesis_done(run: _Run, ref) -> None:
         run.results.append(res)
 
 
-def _finish(run: _Run, opts, options_sha, options_text, dataset: Dataset) -> str:
+def _finish(run: _Run, opts, scenario, options_sha, options_text, dataset: Dataset) -> str:
     """Write one finished run; returns its status."""
     meta, job = run.meta, run.job
     wall = time.perf_counter() - run.t0
@@ -282,7 +285,7 @@ def _finish(run: _Run, opts, options_sha, options_text, dataset: Dataset) -> str
     if status == "ok" and run.error:
         status = "failed"
     if status == "ok":
-        grasps, summ = grasps_data(job, run.seed, meta, run.results, opts, wall)
+        grasps, summ = grasps_data(job, run.seed, meta, run.results, opts, wall, scenario)
         rows = [
             hypothesis_row(job, run.seed, options_sha, r)
             for r in sorted(run.results, key=lambda r: (r["hypothesis"].loop, r["hypothesis"].segment))

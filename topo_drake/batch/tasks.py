@@ -33,9 +33,10 @@ class BatchOptions:
     """Options of every run in a batch (those that change results; hashed for resume).
 
     points/noise: input sampling (None: io's defaults); epsilon: "auto" or metres;
-    min_diameter: the hand-size filter (None: the default); approach, controller, hand;
-    scenario: a scenario name or YAML path; segment_length (m); verify: run verification;
-    escape_budget: seconds of the escape search per hypothesis (None: the verifier's default).
+    min_diameter: the hand-size filter (None: the hand's); approach, controller, hand;
+    scenario: a scenario name or YAML path (None: the hand's own); segment_length (m);
+    verify: run verification; escape_budget: CPU seconds of the escape search per
+    hypothesis (None: the verifier's default).
     """
 
     points: int | None = None
@@ -45,7 +46,7 @@ class BatchOptions:
     approach: str = "rrt"
     controller: str = "diffik"
     hand: str = "barrett"
-    scenario: str = "barrett"
+    scenario: str | None = None
     segment_length: float | None = None
     verify: bool = False
     escape_budget: float | None = None
@@ -102,13 +103,14 @@ def prepare_run(job, data: bytes | None, seed: int, opts: BatchOptions, scenario
         cloud = _load(job, data, seed, opts)
         meta["points"] = len(cloud.points)
         t1 = time.perf_counter()
-        kwargs = {} if opts.min_diameter is None else {"hand_min_diameter": opts.min_diameter}
-        loops = find_loops(cloud.points, epsilon=opts.epsilon, seed=seed, **kwargs)
+        hand = get_hand(opts.hand)
+        min_diameter = hand.min_loop_diameter if opts.min_diameter is None else opts.min_diameter
+        loops = find_loops(cloud.points, epsilon=opts.epsilon, seed=seed, hand_min_diameter=min_diameter)
         t2 = time.perf_counter()
         meta["seconds"] = {"load": t1 - t0, "loops": t2 - t1, "setup": 0.0}
         meta["loops"] = replace(loops, complex=None, filtration=None)
         meta["complex"] = loops.complex.to_dict() if loops.complex is not None else None
-        meta["joint_names"] = list(get_hand(opts.hand).joint_names)
+        meta["joint_names"] = list(hand.joint_names)
         chosen = [k for k, lp in enumerate(loops.loops) if lp.graspable]
         if not chosen:
             raise NoLoopsError(
@@ -215,7 +217,7 @@ def verification_available() -> bool:
 def make_verifier(system, work, scenario, escape_budget: float | None = None):
     """A function (hypothesis, seed) -> its ``verification`` dict ({"escape", "hold",
     "cage_hold", "seconds"}), from ``topo_drake.verify`` with the hold-test plant built once
-    for this run (one object at one seed) and the hand's shapes from the grasp diagram's scene."""
+    for this run (one object at one seed)."""
     from topo_drake.verify.verifier import Verifier, VerifyOptions
 
     verifier = []  # built on first use: the run's seed is the verification seed
@@ -223,15 +225,8 @@ def make_verifier(system, work, scenario, escape_budget: float | None = None):
     def run(hyp, seed: int) -> dict:
         if not verifier:
             budget = {} if escape_budget is None else {"escape_budget": escape_budget}
-            verifier.append(
-                Verifier(
-                    work.collision_mesh,
-                    work.decomposition,
-                    scenario,
-                    options=VerifyOptions(seed=seed, **budget),
-                    scene=system.scene,
-                )
-            )
+            options = VerifyOptions(seed=seed, **budget)
+            verifier.append(Verifier(work.collision_mesh, work.decomposition, scenario, options))
         return verifier[0].verify(hyp)
 
     return run

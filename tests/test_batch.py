@@ -61,15 +61,12 @@ def inputs(tmp_path_factory):
     write_family("tori", 1, 0, d / "tori")
     (d / "corrupt.obj").write_text("this is not a mesh\n")
     text = (ROOT / "topo_drake" / "scenarios" / "barrett.yaml").read_text()
-    for old, new in (
-        ("name: barrett", "name: barrett_quick"),
-        ("maxConvexHulls: 64", "maxConvexHulls: 24"),
-        ("resolution: 400000", "resolution: 60000"),
-        ("window: 200", "window: 40"),
-        ("max_iterations: 1500", "max_iterations: 200"),
-    ):
-        assert old in text
-        text = text.replace(old, new, 1)
+    assert "\n  object:" not in text and "\n  stop_rule:" not in text
+    text += (
+        "  name: barrett_quick\n"
+        "  object:\n    vhacd:\n      maxConvexHulls: 24\n      resolution: 60000\n"
+        "  stop_rule:\n    window: 40\n    max_iterations: 200\n"
+    )
     (d / "quick.yaml").write_text(text)
     return d
 

@@ -125,7 +125,7 @@ def cmd_batch(args) -> int:
     from topo_drake.batch.tasks import BatchOptions, verification_available
     from topo_drake.errors import ParameterError
     from topo_drake.hands import get_hand
-    from topo_drake.scene import load_scenario, scenario_for
+    from topo_drake.scenario import load_scenario, scenario_for
 
     if args.noise is not None and not args.noise >= 0:
         raise ParameterError(f"--noise must be >= 0 metres, got {args.noise}")

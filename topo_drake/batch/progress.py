@@ -59,9 +59,10 @@ class Progress:
         self.runs_done += 1
         if self.mode == "lines":
             detail = f"{hypotheses} hypotheses" if status == "ok" else f"{status}: {error}"
+            left = self.seconds_left()
+            eta = f"about {format_duration(left)} left" if left == left else "time left unknown"
             print(
-                f"[{self.runs_done}/{self.runs}] {run}: {detail}; {self.rate():.0f} hypotheses/min, "
-                f"about {format_duration(self.seconds_left())} left",
+                f"[{self.runs_done}/{self.runs}] {run}: {detail}; {self.rate():.0f} hypotheses/min, {eta}",
                 file=self.stream,
                 flush=True,
             )

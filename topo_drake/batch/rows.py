@@ -7,6 +7,7 @@ import datetime
 import hashlib
 import json
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
@@ -14,14 +15,10 @@ from topo_drake import __version__
 
 
 def options_digest(opts, scenario) -> tuple[str, str]:
-    """(sha256, JSON text) of the batch options; the scenario enters by its file's content."""
+    """(sha256, JSON text) of the batch options; the scenario enters by its content."""
     data = asdict(opts)
-    path = getattr(scenario, "path", None)
-    data["scenario"] = {
-        "name": getattr(scenario, "name", str(opts.scenario)),
-        "sha256": hashlib.sha256(path.read_bytes()).hexdigest() if path else "",
-    }
-    text = json.dumps(data, sort_keys=True)
+    data["scenario"] = scenario.to_dict()
+    text = json.dumps(data, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest(), text
 
 
@@ -156,11 +153,12 @@ def object_row(
     }
 
 
-def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seconds: float, scenario):
+def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seconds: float):
     """(grasps.json data, GraspResult summary) of a run, as ``topo-drake grasp`` writes them,
     with the ``input_options`` that ``topo-drake verify`` rebuilds the object from (a built-in
     name or the input's path as the batch was given it)."""
     from topo_drake.grasp import GraspResult
+    from topo_drake.scenario import scenario_for
 
     hyps = sorted((r for r in results), key=lambda r: (r["hypothesis"].loop, r["hypothesis"].segment))
     accepted = [r for r in hyps if r["hypothesis"].accepted]
@@ -185,7 +183,9 @@ def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seco
         for d, r in zip(data["hypotheses"], accepted):
             d["verification"] = r["verification"]
     data.update({"input": job.source, "object_id": job.object_id, "seed": seed})
-    path = getattr(scenario, "path", None)
+    source = str(scenario_for(opts.hand, opts.scenario))
+    if Path(source).is_file():
+        source = str(Path(source).resolve())
     data["input_options"] = {
         "input": job.source,
         "points": opts.points,
@@ -195,6 +195,6 @@ def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seco
         "scale": 1.0,
         "epsilon": float(meta["loops"].epsilon),
         "hand": opts.hand,
-        "scenario": str(path) if path else scenario.name,
+        "scenario": source,
     }
     return data, result.summary()

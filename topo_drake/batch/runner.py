@@ -132,7 +132,7 @@ def run_batch(
     """
     from topo_drake import __version__
     from topo_drake.report import write_json
-    from topo_drake.scene import load_scenario, scenario_for
+    from topo_drake.scenario import load_scenario, scenario_for
 
     scenario = load_scenario(scenario_for(opts.hand, opts.scenario))
     options_sha, options_text = options_digest(opts, scenario)
@@ -218,7 +218,7 @@ def _schedule(todo, opts, scenario, options_sha, options_text, dataset, summary,
             ready, _ = ray.wait(list(runs), num_returns=1, timeout=1.0)
             for ref in ready:
                 run = runs.pop(ref)
-                if ref is run.meta_ref:
+                if ref == run.meta_ref:
                     _prepared(run, ref, grasp, opts, scenario, options_sha, runs, progress)
                 else:
                     run.pending.discard(ref)
@@ -252,8 +252,10 @@ def _prepared(run: _Run, ref, grasp, opts, scenario, options_sha: str, runs: dic
         run.meta = ray.get(ref)
     except Exception as exc:  # noqa: BLE001 - the task or its worker failed for good
         run.meta = {"status": "failed", "error": one_line(getattr(exc, "cause", None) or exc), "seconds": {}}
+        progress.planned(0)
         return
     if run.meta["status"] != "ok":
+        progress.planned(0)
         return
     key = f"{options_sha[:16]}:{run.id}:{time.time_ns()}"  # the worker cache's key of this run
     for item in run.meta["items"]:
@@ -285,7 +287,7 @@ def _finish(run: _Run, opts, scenario, options_sha, options_text, dataset: Datas
     if status == "ok" and run.error:
         status = "failed"
     if status == "ok":
-        grasps, summ = grasps_data(job, run.seed, meta, run.results, opts, wall, scenario)
+        grasps, summ = grasps_data(job, run.seed, meta, run.results, opts, wall)
         rows = [
             hypothesis_row(job, run.seed, options_sha, r)
             for r in sorted(run.results, key=lambda r: (r["hypothesis"].loop, r["hypothesis"].segment))

@@ -86,7 +86,7 @@ def _cold_vhacd_seconds(path: Path) -> float:
     """V-HACD of one mug with an empty cache (what every new object of a dataset pays once)."""
     from topo_drake.collision import convex_decomposition
     from topo_drake.io import load_points
-    from topo_drake.scene import load_scenario
+    from topo_drake.scenario import load_scenario
 
     cloud = load_points(path)
     saved = os.environ.get("TOPO_DRAKE_CACHE")
@@ -94,7 +94,7 @@ def _cold_vhacd_seconds(path: Path) -> float:
         os.environ["TOPO_DRAKE_CACHE"] = tmp
         try:
             t0 = time.perf_counter()
-            convex_decomposition(cloud.mesh, load_scenario("barrett").object.get("vhacd"))
+            convex_decomposition(cloud.mesh, load_scenario("barrett").object.vhacd)
             return time.perf_counter() - t0
         finally:
             if saved is None:
@@ -118,12 +118,12 @@ def main() -> None:
     from topo_drake.collision import convex_decomposition
     from topo_drake.families import read_manifest, write_family
     from topo_drake.io import load_points
-    from topo_drake.scene import load_scenario
+    from topo_drake.scenario import load_scenario
 
     work = Path(tempfile.mkdtemp(prefix="topo-drake-bench-batch-"))
     folder = work / args.family
     manifest = read_manifest(write_family(args.family, args.count, args.seed, folder))
-    vhacd = load_scenario("barrett").object.get("vhacd")
+    vhacd = load_scenario("barrett").object.vhacd
     for e in manifest["objects"]:  # warm the decomposition cache for both paths
         convex_decomposition(load_points(folder / e["file"]).mesh, vhacd)
 

@@ -24,7 +24,7 @@ from topo_drake.batch.dataset import Dataset, run_id
 from topo_drake.batch.progress import Progress
 from topo_drake.batch.rows import grasps_data, hypothesis_row, object_row, options_digest
 from topo_drake.batch.tasks import BatchOptions, grasp_item, one_line, prepare_run
-from topo_drake.errors import ParameterError
+from topo_drake.errors import ParameterError, TopoDrakeError
 
 log = logging.getLogger(__name__)
 
@@ -75,15 +75,20 @@ def start_ray(address: str | None, cpus: int | None, object_store_mb: int | None
         else:
             from topo_drake.grasp import default_workers
 
-            ray.init(
-                num_cpus=cpus or default_workers(),
-                include_dashboard=False,
-                object_store_memory=int((object_store_mb or DEFAULT_OBJECT_STORE_MB) * 1024**2),
-                **common,
-            )
-    except (ConnectionError, ValueError, RuntimeError) as exc:
+            local = {
+                "num_cpus": cpus or default_workers(),
+                "include_dashboard": False,
+                "object_store_memory": int((object_store_mb or DEFAULT_OBJECT_STORE_MB) * 1024**2),
+            }
+            try:
+                ray.init(**local, **common)
+            except Exception:  # noqa: BLE001 - Ray waits 30 s for its raylet, which a loaded machine can miss
+                log.warning("Ray's local runtime did not start in time; trying once more")
+                ray.shutdown()
+                ray.init(**local, **common)
+    except Exception as exc:  # noqa: BLE001 - any start-up failure of Ray is reported in one line
         where = f"the Ray cluster at {address}" if address else "Ray's local runtime"
-        raise ParameterError(f"cannot start or join {where}: {one_line(exc)}") from None
+        raise TopoDrakeError(f"cannot start or join {where}: {one_line(exc)}") from None
 
 
 class _Run:
@@ -166,6 +171,12 @@ def run_batch(
                     summary,
                     Progress(progress, len(todo), skipped=summary.skipped),
                 )
+            except Exception as exc:  # noqa: BLE001 - Ray itself failed (a lost cluster, code it cannot import)
+                log.debug("the batch stopped", exc_info=True)
+                left = summary.total - sum(summary.status.values())
+                raise TopoDrakeError(
+                    f"the batch stopped with {left} runs left (the finished ones are kept): {one_line(exc)}"
+                ) from None
             finally:
                 import ray
 

@@ -136,6 +136,7 @@ def main() -> None:
                 t[what] = _grasp_all(manifest, folder, work / f"grasp{r}", args.workers)
             else:
                 t[what] = _batch(folder, work / "dataset", args.workers)
+            print(f"repeat {r + 1}: {what} {t[what]:.1f} s", flush=True)
         ref_times.append(t["grasp"])
         batch_times.append(t["batch"])
         ratios.append(t["batch"] / t["grasp"])

@@ -6,7 +6,9 @@ swallow the exception (rtree's spatial-index callbacks do); the recorded signal 
 again by :func:`check` before outputs are committed and when the command returns, so a
 swallowed interrupt still ends the run with its status. Forked worker processes ignore SIGINT
 (Ctrl-C reaches the whole process group; the parent ends the pool) and die on SIGTERM, which
-is how ``multiprocessing.Pool.terminate`` stops them.
+is how ``multiprocessing.Pool.terminate`` stops them. Python runs a signal handler between
+bytecodes, so a signal that arrives inside one long library call (qhull's Delaunay of a large
+cloud) takes effect when that call returns.
 """
 
 from __future__ import annotations

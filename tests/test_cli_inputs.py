@@ -214,3 +214,30 @@ def test_large_cloud_is_downsampled_with_one_line(work):
     assert len(notes) == 1 and "250000 points are more than 200000" in notes[0]
     assert "--no-downsample" in notes[0]
     assert "betti: b0=1 b1=1 b2=0" in out
+
+
+def test_verbose_lets_ompl_log_lines_through(capfd):
+    """-v reaches OMPL (grasp passes it to every worker's configure_ompl_output): its log lines
+    appear when it plans (OMPL prints its information lines on standard output); without -v
+    OMPL prints nothing."""
+    import ompl.util as ou
+
+    from topo_drake.planning.ompl_solver import configure_ompl_output
+
+    configure_ompl_output(True)
+    ou.OMPL_INFORM("probe with -v")
+    configure_ompl_output(False)
+    ou.OMPL_INFORM("probe without -v")
+    captured = capfd.readouterr()
+    text = captured.out + captured.err
+    assert "probe with -v" in text and "probe without -v" not in text
+
+
+def test_readme_loops_json_matches_real_output(tmp_path):
+    from readme_json import readme_blocks, shape_errors
+
+    code, out, err = run_main("loops", "torus", "--json", tmp_path / "l.json")
+    assert code == 0, err
+    real = json.loads((tmp_path / "l.json").read_text())
+    assert shape_errors(readme_blocks()["loops"], real) == []
+    assert isinstance(real["rejected"], int)  # loops JSON: the number of loops not graspable

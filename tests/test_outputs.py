@@ -180,3 +180,7 @@ def test_grasp_replaces_the_previous_result_and_records_provenance(tmp_path):
     assert (prov["seed"], prov["points"], prov["noise"], prov["scale"]) == (3, 800, 0.003, 1.0)
     assert (prov["epsilon_mode"], prov["hand"], prov["points_used"]) == ("auto", "barrett", data["points"])
     assert prov["versions"] == versions() and prov["versions"]["drake"] and prov["versions"]["ompl"]
+    from readme_json import readme_blocks, shape_errors
+
+    assert shape_errors(readme_blocks()["grasps"], data) == []
+    assert isinstance(data["rejected"], list)  # grasps JSON: the rejected start poses

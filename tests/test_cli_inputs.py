@@ -144,7 +144,11 @@ def test_mesh_in_centimetres_is_hinted_and_its_loop_too_wide(work):
     assert "2.4 m across" in out and "--scale 0.01" in out
     data = json.loads((work / "l.json").read_text())
     assert [lp["graspable"] for lp in data["loops"]] == [False]
-    assert "hand maximum 250 mm" in data["loops"][0]["reason"]
+    from topo_drake.hand_limits import loop_diameter_limits
+
+    hmax = loop_diameter_limits("barrett")[1]
+    assert f"hand maximum {hmax * 1000:.0f} mm" in data["loops"][0]["reason"]
+    assert data["loops"][0]["min_inner_diameter"] > hmax
     assert set(snapshot(work)) - set(before) == {"l.json"}
     # grasp finds nothing graspable and writes nothing
     (work / "l.json").unlink()

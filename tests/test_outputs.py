@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from cli_run import one_error_line, run_main, snapshot
 
@@ -139,7 +138,8 @@ def test_signal_during_grasp_exits_with_its_status_and_leaves_nothing(tmp_path, 
 def test_sigint_while_loading_leaves_no_file(tmp_path):
     # a text cloud is parsed row by row in Python, where a signal is handled at once (inside a
     # long library call, such as qhull's Delaunay, it takes effect when the call returns)
-    np.savetxt(tmp_path / "x.xyz", np.random.default_rng(0).normal(size=(400_000, 3)) * 0.05)
+    rows = "\n".join(f"0.{i % 997:03d} 0.{i % 991:03d} 0.{i % 983:03d}" for i in range(1_000_000))
+    (tmp_path / "x.xyz").write_text(rows + "\n")
     before = snapshot(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "topo_drake.cli", "loops", str(tmp_path / "x.xyz"),
                              "--json", str(tmp_path / "l.json"), "--plot", str(tmp_path / "l.png")],
@@ -147,9 +147,8 @@ def test_sigint_while_loading_leaves_no_file(tmp_path):
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and len(snapshot(tmp_path)) == len(before):
         time.sleep(0.1)  # the staged files appear once the outputs are declared
-    time.sleep(0.3)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
+    proc.send_signal(signal.SIGINT)  # while the million rows are parsed
+    out, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["topo-drake: interrupted (SIGINT); no output written"]
     assert snapshot(tmp_path) == before

@@ -254,6 +254,9 @@ def load_input(args):
                         min_loop_diameter=min_loop)
     for note in cloud.notes:
         say(args, f"note: {note}")
+    from topo_drake import interrupts
+
+    interrupts.check()  # a signal some library swallowed ends the run here
     return cloud
 
 
@@ -263,7 +266,8 @@ def find_input_loops(args, cloud, min_diameter=None, max_diameter=None):
     from topo_drake.hand_limits import loop_diameter_limits, reject_wide_loops
     from topo_drake.topology import find_loops
 
-    kwargs = {}
+    limits = loop_diameter_limits(getattr(args, "hand", "barrett"))
+    kwargs = {"hand_min_diameter": limits[0]}
     if args.min_diameter is not None:
         kwargs["hand_min_diameter"] = args.min_diameter
     elif min_diameter is not None:
@@ -277,8 +281,11 @@ def find_input_loops(args, cloud, min_diameter=None, max_diameter=None):
     result = find_loops(cloud.points, epsilon=args.epsilon, exact=args.exact,
                         check_exact=args.check_exact, seed=args.seed, **kwargs)
     if max_diameter is None:
-        max_diameter = loop_diameter_limits(getattr(args, "hand", "barrett"))[1]
+        max_diameter = limits[1]
     reject_wide_loops(result.loops, max_diameter)
+    from topo_drake import interrupts
+
+    interrupts.check()
     return result
 
 
@@ -414,7 +421,7 @@ def _grasp(args, tx) -> int:
     if args.verbose:
         for line in approach_lines(result):
             log.info(line)
-    record = provenance(args, cloud, scenario=result.input_options.get("scenario"))
+    record = provenance(args, cloud, hand=hand.name, scenario=result.input_options.get("scenario"))
     written = write_grasp_outputs(result, cloud.points, staged, figures=not args.no_figures,
                                   provenance=record)
     written = [out_dir / Path(p).name for p in written]
@@ -513,17 +520,21 @@ def cmd_experiment(args) -> int:
     from pathlib import Path
 
     from topo_drake.experiments import EXPERIMENTS, run_experiment, write_experiment
-    from topo_drake.report import ensure_dir
+    from topo_drake.outputs import OutputTransaction
+    from topo_drake.provenance import provenance
 
     config = config_from_args(args)
-    ensure_dir(args.out)
     names = EXPERIMENTS if args.name == "all" else (args.name,)
     quiet = getattr(args, "quiet", False)
     command = "topo-drake experiment " + args.name + (" --quick" if args.quick else "") \
         + (" --verify" if getattr(args, "verify", False) else "")
     for name in names:
-        exp = run_experiment(name, config)
-        written = write_experiment(exp, args.out, command=command)
+        with OutputTransaction() as tx:  # each experiment's folder replaced as a whole when complete
+            staged = tx.add_folder(Path(args.out) / name, "experiment folder")
+            exp = run_experiment(name, config)
+            record = provenance(args, experiment=name)
+            written = write_experiment(exp, args.out, command=command, folder=staged, provenance=record)
+            tx.commit()
         if not quiet:
             print(f"== {exp.title}", flush=True)
             print(exp.table())

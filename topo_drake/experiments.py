@@ -601,22 +601,25 @@ def report_markdown(exp: ExperimentResult, command: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_experiment(exp: ExperimentResult, out_dir: str | Path, command: str = "") -> list[Path]:
-    """Write ``out_dir/<name>/``: results.json, table.csv, report.md, figures, runs/<label>.json."""
+def write_experiment(exp: ExperimentResult, out_dir: str | Path, command: str = "", folder=None,
+                     provenance: dict | None = None) -> list[Path]:
+    """Write ``out_dir/<name>/`` (or ``folder``, a staged one): results.json, table.csv,
+    report.md, figures, runs/<label>.json; every JSON file gets ``provenance`` when given."""
     from topo_drake.report import ensure_dir, write_csv, write_json
 
-    d = ensure_dir(Path(out_dir) / exp.name)
+    d = ensure_dir(Path(folder) if folder is not None else Path(out_dir) / exp.name)
     runs_dir = ensure_dir(d / "runs")
     written = []
+    extra = {} if provenance is None else {"provenance": provenance}
     for r in exp.runs:
         if r.result is not None:
-            written.append(write_json(runs_dir / f"{_slug(r.label)}.json", r.result.to_dict()))
+            written.append(write_json(runs_dir / f"{_slug(r.label)}.json", {**r.result.to_dict(), **extra}))
     if exp.config.get("figures", True):
         figs = write_figures(exp, d)
         exp.figures = [p.name for p in figs]
         written += figs
     written.append(write_csv(d / "table.csv", exp.rows))
-    written.append(write_json(d / "results.json", exp.to_dict()))
+    written.append(write_json(d / "results.json", {**exp.to_dict(), **extra}))
     md = d / "report.md"
     from topo_drake.report import atomic_path
 

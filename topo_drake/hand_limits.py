@@ -3,8 +3,8 @@
 A loop narrower than the minimum does not let the fingers through; a loop wider than the
 maximum gives the closing fingers nothing within reach to close around (the object is
 larger than the hand spans, as a mesh in centimetres read as metres is). A hand description
-may carry ``min_loop_diameter`` and ``max_loop_diameter``; otherwise the Barrett values
-below are used.
+may carry ``min_loop_diameter`` and ``max_loop_diameter``; a field it lacks takes the
+Barrett value below.
 """
 
 from __future__ import annotations
@@ -13,10 +13,9 @@ from topo_drake.errors import TopoDrakeError
 
 #: smallest inner diameter (m) the Barrett fingers pass through (topology.HAND_MIN_DIAMETER)
 MIN_LOOP_DIAMETER = 0.03
-#: largest inner diameter (m) the Barrett hand spans: about its open width, fingertip to
-#: fingertip at full spread (two 14 cm fingers beside a 9 cm palm is ~0.37 m; the fingers
-#: close around a bar only well inside that)
-MAX_LOOP_DIAMETER = 0.25
+#: largest inner diameter (m) the Barrett hand spans: its widest fingertip span (forward
+#: kinematics of the open hand at full spread)
+MAX_LOOP_DIAMETER = 0.35
 
 
 def loop_diameter_limits(hand: str = "barrett") -> tuple[float, float]:

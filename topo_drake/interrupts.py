@@ -2,9 +2,10 @@
 
 ``install()`` replaces both handlers with one that records the signal and raises
 :class:`Interrupted` (a ``KeyboardInterrupt``). Some C extensions call back into Python and
-swallow the exception (rtree's spatial-index callbacks do); the recorded signal is checked
-again by :func:`check` before outputs are committed and when the command returns, so a
-swallowed interrupt still ends the run with its status. Forked worker processes ignore SIGINT
+swallow the exception (rtree's spatial-index callbacks do, and trimesh's import wraps optional
+imports in ``except BaseException``); the recorded signal is checked again by :func:`check`
+after each phase (reading, loops), before outputs are committed and when the command returns,
+so a swallowed interrupt still ends the run with its status. Forked worker processes ignore SIGINT
 (Ctrl-C reaches the whole process group; the parent ends the pool) and die on SIGTERM, which
 is how ``multiprocessing.Pool.terminate`` stops them. Python runs a signal handler between
 bytecodes, so a signal that arrives inside one long library call (qhull's Delaunay of a large

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from topo_drake import memory, status
+from topo_drake import interrupts, memory, status
 from topo_drake.downsample import DOWNSAMPLE_ABOVE, voxel_downsample, voxel_spacing
 from topo_drake.errors import InputError, ParameterError, PointCloudError
 from topo_drake.formats import check_file
@@ -112,6 +112,7 @@ def load_points(
     if points is not None:
         _require_memory(points, downsample, f"--points {points}")
     mesh, cloud, notes = _read_source(source, object_params)
+    interrupts.check()
     if mesh is not None:
         mesh = mesh.copy()
         mesh.apply_scale(scale)
@@ -179,6 +180,8 @@ def _read_source(source, object_params):
     folder of that name exists (a result folder ``cup`` does not shadow the built-in cup)."""
     path = Path(source)
     from topo_drake import objects
+
+    interrupts.check()  # trimesh's import swallows a KeyboardInterrupt (except BaseException)
 
     if not path.suffix and path.parent == Path(".") and str(source) in objects.OBJECTS:
         return objects.get_mesh(str(source), **object_params), None, []

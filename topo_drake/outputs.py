@@ -125,8 +125,7 @@ class OutputTransaction:
             raise ParameterError(f"the {what} {path} is a file, not a folder")
         self._check_target(path, what)
         if path.is_dir():
-            foreign = [e.name for e in os.scandir(path)
-                       if not (e.name == MARKER or e.is_file() and e.name.endswith(RESULT_SUFFIXES))]
+            foreign = [e.name for e in os.scandir(path) if e.name != MARKER and not _result_entry(e)]
             if foreign and not (path / MARKER).exists():
                 raise ParameterError(f"the {what} {path} holds files topo-drake did not write "
                                      f"({', '.join(sorted(foreign)[:3])}); choose an empty or new folder")
@@ -201,6 +200,15 @@ class OutputTransaction:
                 pass
             os.close(fd)
         self.locks = []
+
+
+def _result_entry(entry) -> bool:
+    """A file a run writes (by suffix), or a folder holding only such files."""
+    if entry.is_symlink():
+        return False
+    if entry.is_file():
+        return entry.name.endswith(RESULT_SUFFIXES)
+    return entry.is_dir() and all(_result_entry(e) for e in os.scandir(entry.path))
 
 
 def _umask() -> int:

@@ -79,7 +79,8 @@ def provenance(args, cloud=None, argv=None, **extra) -> dict:
         noise = 0.0
     record = {
         "command": "topo-drake " + shlex.join(argv),
-        "input": describe_input(args.input, getattr(cloud, "mesh", None), getattr(args, "scale", 1.0)),
+        "input": (describe_input(args.input, getattr(cloud, "mesh", None), getattr(args, "scale", 1.0))
+                  if hasattr(args, "input") else None),
         "seed": getattr(args, "seed", 0),
         "points": points,
         "points_used": None if cloud is None else len(cloud.points),

@@ -182,7 +182,7 @@ def test_memory_guard_refuses_no_downsample_before_allocating(work, monkeypatch)
 
     monkeypatch.setattr(memory, "available_bytes", lambda: 2 * 10**9)
     check_refused(work, ["loops", "torus", "--points", "300000", "--no-downsample"],
-                  "--points 300000 with --no-downsample would need about 3.9 GB", "2.0 GB are available")
+                  "--points 300000 with --no-downsample would need about 6.6 GB", "2.0 GB are available")
 
 
 def test_builtin_name_is_not_shadowed_by_a_folder(work):

@@ -2,7 +2,8 @@
 
 Estimates are per point and were measured with ``benchmarks/large_clouds.py`` (peak resident
 set size over the point count): the topology stage (scipy's Delaunay, the filtration and the
-shortest-loop search) peaks at about 12.5 kB per point (12.5 GB for 10^6 points); loading
+shortest-loop search) peaked at 21.7 GB for the 10^6-point torus with ``--no-downsample``,
+about 22 kB per point; loading
 (sampling a mesh in chunks, noise, voxel grid) at about 100 bytes per point beyond the
 (N, 3) float64 array itself.
 """
@@ -13,7 +14,7 @@ import os
 
 from topo_drake.errors import ParameterError
 
-TOPOLOGY_BYTES_PER_POINT = 13_000
+TOPOLOGY_BYTES_PER_POINT = 22_000
 LOAD_BYTES_PER_POINT = 24 + 100
 
 

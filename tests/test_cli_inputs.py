@@ -245,3 +245,18 @@ def test_readme_loops_json_matches_real_output(tmp_path):
     real = json.loads((tmp_path / "l.json").read_text())
     assert shape_errors(readme_blocks()["loops"], real) == []
     assert isinstance(real["rejected"], int)  # loops JSON: the number of loops not graspable
+
+
+def test_replay_camera_frames_the_object():
+    """The HTML replay's camera looks at the object's bounding-box centre from 3 bounding
+    radii away (the cup: about 0.3 m, not Meshcat's default of about 1 m)."""
+    from topo_drake.replay import CAMERA_DISTANCE, camera_pose
+
+    v = np.asarray(get_mesh("cup").vertices)
+    camera, target = camera_pose(v)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    np.testing.assert_allclose(target, 0.5 * (lo + hi))
+    radius = 0.5 * np.linalg.norm(hi - lo)
+    assert np.linalg.norm(camera - target) == pytest.approx(CAMERA_DISTANCE * radius)
+    assert 0.2 < np.linalg.norm(camera - target) < 0.5
+    assert camera[2] > target[2]  # from above

@@ -6,7 +6,8 @@ cup; this module builds watertight stand-ins of those (plus a torus and the genu
 YCB scans vendored in ``models/objects/ycb/``.
 
 Each object documents its expected first Betti number ``expected_b1`` as a filled solid: the
-number of tunnel loops a hand can close around (a watertight genus-g solid has b1 = g). The
+number of tunnel loops a hand can close around (a watertight genus-g solid has b1 = g).
+``topo_drake.holes`` gives a closed curve threaded through each of those holes. The
 dimensions are chosen for a Barrett hand (fingers ~25 mm wide, ~12-17 cm long) and for the
 paper's sampling (2100 points, 3 mm Gaussian noise): every bar is thick enough for the
 filtered Delaunay complex to fill it solid, every hole is clearly wider than the bars and the
@@ -146,7 +147,7 @@ def make_cup(scale: float = 1.0) -> trimesh.Trimesh:
     ``scale`` multiplies every length (the paper's 40 %..140 % sweep); the scaled cup is the
     scale-1 mesh scaled about the origin.
     """
-    scale = _check_scale(scale)
+    scale = check_scale(scale)
     out = _cup_unit().copy()
     if scale != 1.0:
         out.apply_scale(scale)
@@ -343,7 +344,8 @@ def object_names() -> list[str]:
     return list(OBJECTS)
 
 
-def _check_scale(scale) -> float:
+def check_scale(scale) -> float:
+    """The cup's scale as a float, checked against CUP_SCALE_RANGE (ParameterError)."""
     try:
         s = float(scale)
     except (TypeError, ValueError):
@@ -392,7 +394,7 @@ def get_mesh(name: str, **params) -> trimesh.Trimesh:
         valid = ", ".join(spec.params) or "none"
         raise ParameterError(f"object '{name}' has no parameter {', '.join(unknown)} (valid: {valid})")
     if name == "cup":
-        scale = _check_scale(params.get("scale", 1.0))
+        scale = check_scale(params.get("scale", 1.0))
         mesh = _cached("cup").copy()
         if scale != 1.0:
             mesh.apply_scale(scale)

@@ -180,13 +180,18 @@ def _shortest_per_class(L: np.ndarray, Wd: np.ndarray) -> np.ndarray:
     return sel
 
 
-def _greedy(L, Wd, b1: int) -> list[int]:
-    """Matroid greedy: indices (into the length-sorted candidates) of an independent set."""
+def _greedy(L, Wd, b1: int, span: dict[int, int] | None = None) -> list[int]:
+    """Matroid greedy: indices of ``b1`` independent candidates, shortest first; with ``span``
+    (a Z/2 pivot basis {highest bit: vector} of a subspace) only candidates whose class lies
+    in that subspace."""
     order = np.argsort(L, kind="stable")
     basis: dict[int, int] = {}
     chosen = []
     for i in order.tolist():
-        if z2_insert(basis, words_to_int(Wd[i])):
+        x = words_to_int(Wd[i])
+        if span is not None and z2_insert(dict(span), x):
+            continue  # independent of the subspace: outside it
+        if z2_insert(basis, x):
             chosen.append(i)
         if len(chosen) == b1:
             break
@@ -256,9 +261,14 @@ def shortest_loops(
     refine: int = 2,
     seed: int = 0,
     ann: Annotation | None = None,
+    span_edges=None,
 ) -> list[Loop]:
     """b1 loops forming an H1 basis of ``cx``, shortest first (see module docstring).
 
+    ``span_edges``: filtration edge ids whose fundamental cycles' classes span a subspace of
+    H1 (the birth edges of chosen persistent classes); the loops are then a shortest basis of
+    that subspace only (as many loops as its rank, fewer if no candidate cycle reaches some
+    of its classes).
     ``exact=True`` roots a shortest-path tree at every vertex (provably shortest basis for
     the edge-length metric); otherwise ``n_roots`` farthest-point roots plus ``refine`` roots
     on each loop found (the first is the cycle's apex, where its two tree paths meet).
@@ -270,6 +280,14 @@ def shortest_loops(
         ann = annotation(cx)
     if ann.b1 == 0:
         return []
+    want, span = ann.b1, None
+    if span_edges is not None:
+        span = {}
+        for e in np.asarray(span_edges, dtype=np.int64).tolist():
+            z2_insert(span, words_to_int(ann.words[e]))
+        want = len(span)
+        if want == 0:
+            return []
     gr = _graph(cx, ann)
     # vertices that touch an edge with a nonzero class: only their components carry H1
     hot = np.zeros(gr.n, dtype=bool)
@@ -295,14 +313,14 @@ def shortest_loops(
             roots = np.concatenate([roots, [first[int(c)] for c in missing]])
         cands, preds = _candidates(gr, roots)
         if refine > 0:
-            chosen = _greedy(cands[0], cands[1], ann.b1)
+            chosen = _greedy(cands[0], cands[1], want, span)
             loops0 = _make_loops(cx, gr, cands, chosen, preds)
             extra = []
             for lp in loops0:
                 pick = np.linspace(0, len(lp.indices), refine, endpoint=False).astype(int)
                 extra.extend(lp.indices[pick].tolist())
             extra = np.setdiff1d(np.asarray(extra, dtype=np.int64), roots)
-            if len(extra):
+            if len(extra) and chosen:
                 # the greedy never takes a candidate longer than the longest one it chose
                 # already, so its tree paths stay within half that length of the root
                 c2, p2 = _candidates(gr, extra, limit=0.5 * float(cands[0][chosen].max()) * (1 + 1e-9))
@@ -310,7 +328,7 @@ def shortest_loops(
                 merged = tuple(np.concatenate([x, y]) for x, y in zip(cands, c2))
                 sel = _shortest_per_class(merged[0], merged[1])
                 cands = tuple(x[sel] for x in merged)
-    chosen = _greedy(cands[0], cands[1], ann.b1)
-    if len(chosen) != ann.b1:  # pragma: no cover - would be a bug in the annotation
+    chosen = _greedy(cands[0], cands[1], want, span)
+    if span is None and len(chosen) != ann.b1:  # pragma: no cover - would be a bug in the annotation
         raise RuntimeError(f"found {len(chosen)} independent loops, expected b1 = {ann.b1}")
     return _make_loops(cx, gr, cands, chosen, preds)

@@ -1,5 +1,10 @@
 """Loops of a point cloud: the filtered Delaunay complex at an edge limit (fixed or automatic),
 its Betti numbers, a shortest H1 basis and the hand-size filter, with timings.
+
+The regime of the edge limit (``topo_drake.topology.edge_limit``): "solid" when no surface
+class (a meridian of the thickened surface) is alive at it, so the loops are the object's
+holes; "surface" when one is; "none" when no limit of the cloud gives a solid regime. The
+automatic limit reports loops only in the solid regime.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import numpy as np
 from topo_drake.errors import ParameterError
 from topo_drake.topology.basis import Loop, shortest_loops
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, check_max_edge
-from topo_drake.topology.edge_limit import ScaleChoice, auto_edge_limit
+from topo_drake.topology.edge_limit import SOLID_ADVICE, ScaleChoice, auto_edge_limit, class_plateaus
 from topo_drake.topology.frames import HAND_MIN_DIAMETER, check_hand_min_diameter, graspable_filter
 from topo_drake.topology.homology import Annotation, annotation, betti_numbers, forests
 from topo_drake.topology.persistence import h1_persistence
@@ -24,7 +29,11 @@ PAPER_EPSILON = 0.04
 # ----------------------------------------------------------------------------- pipeline
 @dataclass
 class LoopsResult:
-    """Result of ``find_loops`` (see ``to_dict`` for the JSON schema of issue 3)."""
+    """Result of ``find_loops`` (``to_dict`` gives the JSON of ``topo-drake loops --json``).
+
+    ``regime``: "solid", "surface" or "none" (module docstring); ``betti`` the Betti numbers
+    of the complex at ``epsilon`` (m).
+    """
 
     n_points: int
     epsilon: float
@@ -32,6 +41,7 @@ class LoopsResult:
     betti: tuple[int, int, int]
     loops: list[Loop]
     seconds: dict
+    regime: str = "solid"
     scale: ScaleChoice | None = None
     check_exact: dict | None = None
     complex: FilteredComplex | None = field(default=None, repr=False)
@@ -55,6 +65,8 @@ class LoopsResult:
             "epsilon": float(self.epsilon),
             "epsilon_mode": self.epsilon_mode,
             "betti": [int(x) for x in self.betti],
+            "regime": self.regime,
+            "b2": int(self.betti[2]),
             "loops": [lp.to_dict() for lp in self.loops],
             "seconds": {k: float(v) for k, v in self.seconds.items()},
             "rejected": len(self.rejected),
@@ -67,6 +79,15 @@ class LoopsResult:
             d["complex"] = self.complex.to_dict()
         return d
 
+    def regime_note(self) -> str:
+        """One line when the edge limit is not in the solid regime (else empty)."""
+        if self.regime == "solid":
+            return ""
+        if self.epsilon_mode == "fixed":
+            return (f"edge limit {self.epsilon * 100:.2f} cm is in the surface regime: loops may circle "
+                    f"bars (meridians), not holes; try --epsilon auto")
+        return f"no solid regime: no loops reported, since they could be meridians; {SOLID_ADVICE}"
+
     def summary_lines(self) -> list[str]:
         """Human-readable summary: points, edge limit, Betti numbers, one line per loop, timings."""
         lines = [f"points: {self.n_points}"]
@@ -76,8 +97,11 @@ class LoopsResult:
             lim += f", b1 plateau {lo * 100:.2f}-{hi * 100:.2f} cm"
         lines.append(lim)
         b0, b1, b2 = self.betti
-        lines.append(f"betti: b0={b0} b1={b1} b2={b2}")
-        if not self.loops:
+        lines.append(f"betti: b0={b0} b1={b1} b2={b2}, regime: {self.regime}")
+        note = self.regime_note()
+        if note:
+            lines.append(note)
+        elif not self.loops:
             lines.append("no loops found")
         for i, lp in enumerate(self.loops):
             status = "graspable" if lp.graspable else f"not graspable: {lp.reason}"
@@ -119,7 +143,13 @@ def find_loops(
     n_roots: int = 4,
 ) -> LoopsResult:
     """Loops of a point cloud (N,3) metres: filtered Delaunay complex at ``epsilon`` (m, or
-    "auto"), its Betti numbers, a shortest H1 basis and the graspable filter."""
+    "auto"), its Betti numbers, a shortest H1 basis and the graspable filter.
+
+    ``seconds`` times the algorithm alone: scipy's modules are imported before the clock starts.
+    """
+    import scipy.sparse.csgraph  # noqa: F401 - imported before timing (see above)
+    import scipy.spatial  # noqa: F401
+
     t0 = time.perf_counter()
     lim = _parse_epsilon(epsilon)
     hmin = check_hand_min_diameter(hand_min_diameter)
@@ -132,14 +162,15 @@ def find_loops(
 
     t_eval = 0.0
 
-    def evaluate(limit):
+    def evaluate(limit, classes=None):
         nonlocal t_complex, t_homology, t_loops, t_eval
         a0 = time.perf_counter()
         cx = filt.complex(limit)
         a1 = time.perf_counter()
         ann = annotation(cx)
         a2 = time.perf_counter()
-        loops = graspable_filter(shortest_loops(cx, exact=exact, n_roots=n_roots, seed=seed, ann=ann), hmin)
+        basis = shortest_loops(cx, exact=exact, n_roots=n_roots, seed=seed, ann=ann, span_edges=classes)
+        loops = graspable_filter(basis, hmin)
         a3 = time.perf_counter()
         t_complex += a1 - a0
         t_homology += a2 - a1
@@ -156,20 +187,26 @@ def find_loops(
         scale, evaluated = auto_edge_limit(filt, evaluate)
         t_homology += time.perf_counter() - a - t_eval
         lim = scale.limit
+        regime = scale.regime
+    else:
+        a = time.perf_counter()
+        regime = "surface" if class_plateaus(filt).surface_alive(lim) else "solid"
+        t_homology += time.perf_counter() - a
     if evaluated is None and scale is not None and scale.b1 == 0:
-        # persistence says no class is alive at the chosen limit: no annotation, no loops
+        # no hole candidate at the chosen limit, or not in the solid regime: no loops
         a0 = time.perf_counter()
         cx = filt.complex(lim)
         t_complex += time.perf_counter() - a0
         evaluated = (cx, Annotation(b1=0, words=np.zeros((len(filt.edges), 1), dtype=np.uint64)), [])
     if evaluated is None:
-        evaluated = evaluate(lim)
+        evaluated = evaluate(lim, None if scale is None else scale.classes)
     cx, ann, loops = evaluated
     betti = betti_numbers(cx)
     ce = None
     if check_exact:
         a = time.perf_counter()
-        ex = loops if exact else shortest_loops(cx, exact=True, ann=ann)
+        span = None if scale is None else scale.classes
+        ex = loops if exact else shortest_loops(cx, exact=True, ann=ann, span_edges=span)
         ft = float(sum(lp.length for lp in loops))
         et = float(sum(lp.length for lp in ex))
         ce = {
@@ -192,6 +229,7 @@ def find_loops(
         betti=betti,
         loops=loops,
         seconds=seconds,
+        regime=regime,
         scale=scale,
         check_exact=ce,
         complex=cx,

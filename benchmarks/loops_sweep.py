@@ -43,8 +43,8 @@ NOISES = [0.0005, 0.0015, 0.003]
 
 
 def seeds_for(n: int, seeds: int) -> int:
-    """Seeds per cell: all up to 4,000 points, then about as many points in all (at least 2)."""
-    return max(2, min(seeds, math.ceil(seeds * 4000 / n)))
+    """Seeds per cell: all up to 4,000 points, then about as many points in all (at least 1)."""
+    return max(1, min(seeds, math.ceil(seeds * 4000 / n)))
 
 
 def label(name: str, params: dict) -> str:
@@ -82,8 +82,13 @@ def check(name: str, params: dict, n: int, sigma: float, seed: int) -> tuple[boo
     p, R = cloud(name, params, n, sigma, seed)
     res = find_loops(p, seed=seed)
     curves = hole_curves(name, **params)
-    info = {"loops": len(res.loops), "regime": res.regime, "b2": res.betti[2], "epsilon": res.epsilon,
-            "seconds": res.seconds["total"]}
+    info = {
+        "loops": len(res.loops),
+        "regime": res.regime,
+        "b2": res.betti[2],
+        "epsilon": res.epsilon,
+        "seconds": res.seconds["total"],
+    }
     if len(res.loops) != len(curves):
         why = f"{len(res.loops)} loops, {len(curves)} holes (regime {res.regime})"
         return False, why, info
@@ -108,7 +113,13 @@ def main(argv=None) -> int:
     names = set(args.objects.split(",")) if args.objects else None
     densities = [int(x) for x in args.densities.split(",")] if args.densities else DENSITIES
     t0 = time.perf_counter()
-    rows, failures = [], []
+    print(
+        f"Loops = the object's holes (correct / seeds; up to {args.seeds} seeds per cell), random "
+        "rotations, auto edge limit\n"
+    )
+    print("| object | sigma (mm) | " + " | ".join(f"{n}" for n in densities) + " |")
+    print("|---|---|" + "---|" * len(densities), flush=True)
+    failures = []
     for name, params in OBJECTS:
         if names and name not in names:
             continue
@@ -120,17 +131,14 @@ def main(argv=None) -> int:
                     good, why, info = check(name, params, n, sigma, seed)
                     ok += good
                     if not good:
-                        failures.append(f"{label(name, params)}, {n} points, sigma {sigma * 1000:g} mm, "
-                                        f"seed {seed}: {why}; edge limit {info['epsilon'] * 100:.2f} cm, "
-                                        f"b2 {info['b2']}")
+                        failures.append(
+                            f"{label(name, params)}, {n} points, sigma {sigma * 1000:g} mm, "
+                            f"seed {seed}: {why}; edge limit {info['epsilon'] * 100:.2f} cm, "
+                            f"b2 {info['b2']}"
+                        )
                 cells.append(f"{ok}/{k}")
-            rows.append((label(name, params), f"{sigma * 1000:g}", cells))
-    print(f"Loops = the object's holes (correct / seeds; up to {args.seeds} seeds per cell), random "
-          f"rotations, auto edge limit; {time.perf_counter() - t0:.0f} s\n")
-    print("| object | sigma (mm) | " + " | ".join(f"{n}" for n in densities) + " |")
-    print("|---|---|" + "---|" * len(densities))
-    for obj, sig, cells in rows:
-        print(f"| {obj} | {sig} | " + " | ".join(cells) + " |")
+            print(f"| {label(name, params)} | {sigma * 1000:g} | " + " | ".join(cells) + " |", flush=True)
+    print(f"\n{time.perf_counter() - t0:.0f} s")
     if failures:
         print(f"\n{len(failures)} failing runs:")
         for f in failures:

@@ -262,7 +262,8 @@ def test_result_schema_and_summary():
     lines = res.summary_lines()
     assert lines[0] == "points: 900"
     assert lines[1].startswith("edge limit: 5.00 cm (fixed)")
-    assert lines[2] == f"betti: b0=1 b1=1 b2={res.betti[2]}"
+    assert lines[2] == f"betti: b0=1 b1=1 b2={res.betti[2]}, regime: {res.regime}"
+    assert d["regime"] == res.regime in ("solid", "surface") and d["b2"] == res.betti[2]
     assert lines[3].startswith("loop 0: length") and "vertices, graspable" in lines[3]
     assert lines[-1].startswith("seconds: complex")
 
@@ -321,26 +322,31 @@ def test_free_window_avoids_instantaneous_classes():
     assert _free_window(0.014, 0.015, ib, idd) is None  # inside [13.5, 16)
 
 
-def test_plateau_counts_plus_instantaneous_equal_betti_curve():
+def test_plateau_counts_plus_set_aside_classes_equal_betti_curve():
     f = DelaunayFiltration(_torus_cloud())
     pl = class_plateaus(f)
-    assert np.all(pl.instant_deaths < INSTANT_RATIO * pl.instant_births)
+    peak = pl.lo[pl.peak]
+    # set aside: instantaneous, or born late (well above the noise peak)
+    late = pl.instant_deaths >= INSTANT_RATIO * pl.instant_births
+    assert np.all(pl.instant_births[late] > peak)
     mid = np.sqrt(pl.lo * pl.hi)
-    inst = ((pl.instant_births[None, :] <= mid[:, None]) & (pl.instant_deaths[None, :] > mid[:, None])).sum(
-        axis=1
-    )
+
+    def alive(b, d):
+        return ((b[None, :] <= mid[:, None]) & (d[None, :] > mid[:, None])).sum(axis=1)
+
+    aside = alive(pl.instant_births, pl.instant_deaths) + alive(pl.surface_births, pl.surface_deaths)
     b1 = np.array([betti_numbers(f.complex(L))[1] for L in mid])
-    assert np.array_equal(pl.count + inst, b1)
+    assert np.array_equal(pl.count + aside, b1)
     assert np.all(pl.hi[:-1] == pl.lo[1:]) and pl.count[-1] == 0
 
 
 def test_auto_limit_is_inside_the_chosen_window_with_b1_equal_to_its_count():
     res = find_loops(_torus_cloud())
     s = res.scale
-    assert s.tier == "stable" and s.b1 == 1 == res.betti[1]
+    assert s.tier == "stable" and s.b1 == 1 == len(res.loops) and s.regime == "solid" == res.regime
     assert s.plateau[0] <= s.window[0] < res.epsilon < s.window[1] <= s.plateau[1]
     assert s.plateau[1] / s.plateau[0] >= 1.5
-    assert set(s.to_dict()) >= {"limit", "plateau", "window", "b1", "rule", "tier", "noise_peak"}
+    assert set(s.to_dict()) >= {"limit", "plateau", "window", "b1", "rule", "tier", "regime", "noise_peak"}
 
 
 def test_tangency_separates_a_tunnel_from_a_gap():

@@ -317,7 +317,7 @@ def cmd_loops(args) -> int:
         result = find_input_loops(args, cloud)
         for line in result.summary_lines():
             say(args, line)
-        if not result.loops:
+        if not result.loops and result.regime == "solid":
             say(args, "no loops found: the complex has no 1-dimensional holes at this edge limit")
         if args.json:
             data = result.to_dict()

@@ -84,8 +84,10 @@ class LoopsResult:
         if self.regime == "solid":
             return ""
         if self.epsilon_mode == "fixed":
-            return (f"edge limit {self.epsilon * 100:.2f} cm is in the surface regime: loops may circle "
-                    f"bars (meridians), not holes; try --epsilon auto")
+            return (
+                f"edge limit {self.epsilon * 100:.2f} cm is in the surface regime: loops may circle "
+                f"bars (meridians), not holes; try --epsilon auto"
+            )
         return f"no solid regime: no loops reported, since they could be meridians; {SOLID_ADVICE}"
 
     def summary_lines(self) -> list[str]:

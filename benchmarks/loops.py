@@ -1,9 +1,9 @@
-"""Benchmark of the loop pipeline (issue 3): complex + homology + loops, auto edge limit.
+"""Benchmark of the loop pipeline: complex + homology + loops, auto edge limit (solid regime).
 
 Prints medians of repeated runs and the ratio to scipy's Delaunay alone on the same points,
 measured in the same run:
   * 2,100 points (torus, cup, ycb_mug): target <= 0.1 s and <= 3x Delaunay;
-  * a large double torus at 1k, 3k, 10k, 30k, 100k points: target <= 10 s at 100k, and the
+  * a large double torus at 1k, 3k, 10k, 30k, 100k points: target <= 8 s at 100k, and the
     growth from 1k to 100k.
 
 Usage: python benchmarks/loops.py [--repeats 5] [--quick]
@@ -51,8 +51,11 @@ def main(argv=None) -> int:
     r = max(5, args.repeats)
 
     print(f"== 2,100 points, sigma 3 mm, auto edge limit (median of {r} runs) ==")
-    print(f"{'object':14s} {'delaunay s':>10s} {'pipeline s':>10s} {'ratio':>6s} {'complex':>8s} {'homology':>8s} "
-          f"{'loops':>7s} {'eps cm':>7s} {'loops':>5s} {'tier':>7s}  targets: <= 0.1 s, <= 3x")
+    print(
+        f"{'object':14s} {'delaunay s':>10s} {'pipeline s':>10s} {'ratio':>6s} {'complex':>8s} "
+        f"{'homology':>8s} {'loops':>7s} {'eps cm':>7s} {'loops':>5s} {'tier':>7s} {'regime':>7s}  "
+        "targets: <= 0.1 s, <= 3x"
+    )
     ok = True
     for name in ("torus", "cup", "ycb_mug", "chair", "box"):
         p = sample(name, 2100)
@@ -70,27 +73,37 @@ def main(argv=None) -> int:
         s = res.seconds
         good = t <= 0.1 and t <= 3 * d
         ok &= good
-        print(f"{name:14s} {d:10.4f} {t:10.4f} {t / d:6.2f} {s['complex']:8.4f} {s['homology']:8.4f} {s['loops']:7.4f} "
-              f"{res.epsilon * 100:7.2f} {len(res.loops):5d} {res.scale.tier:>7s}  {'ok' if good else 'MISSED'}")
+        print(
+            f"{name:14s} {d:10.4f} {t:10.4f} {t / d:6.2f} {s['complex']:8.4f} {s['homology']:8.4f} "
+            f"{s['loops']:7.4f} {res.epsilon * 100:7.2f} {len(res.loops):5d} {res.scale.tier:>7s} "
+            f"{res.regime:>7s}  {'ok' if good else 'MISSED'}"
+        )
 
     sizes = [1000, 3000, 10000, 30000] + ([] if args.quick else [100000])
-    print(f"\n== large double torus (scaled x4, sigma 3 mm), auto edge limit ==")
-    print(f"{'points':>8s} {'delaunay s':>10s} {'pipeline s':>10s} {'ratio':>6s} {'complex':>8s} {'homology':>8s} "
-          f"{'loops':>7s} {'eps cm':>7s} {'loops':>5s} {'tier':>7s}")
+    print("\n== large double torus (scaled x4, sigma 3 mm), auto edge limit ==")
+    print(
+        f"{'points':>8s} {'delaunay s':>10s} {'pipeline s':>10s} {'ratio':>6s} {'complex':>8s} "
+        f"{'homology':>8s} {'loops':>7s} {'eps cm':>7s} {'loops':>5s} {'tier':>7s}"
+    )
     base = None
     for n in sizes:
         p = sample("double_torus", n, scale=4.0)
         reps = r if n <= 30000 else max(1, min(r, 5))
-        d, _ = median_time(lambda: Delaunay(p), reps)
-        t, res = median_time(lambda: find_loops(p), reps)
+        d, _ = median_time(lambda p=p: Delaunay(p), reps)
+        t, res = median_time(lambda p=p: find_loops(p), reps)
         s = res.seconds
         base = base or t
-        print(f"{n:8d} {d:10.4f} {t:10.4f} {t / d:6.2f} {s['complex']:8.4f} {s['homology']:8.4f} {s['loops']:7.4f} "
-              f"{res.epsilon * 100:7.2f} {len(res.loops):5d} {res.scale.tier:>7s}   growth x{t / base:.1f} vs 1k")
+        print(
+            f"{n:8d} {d:10.4f} {t:10.4f} {t / d:6.2f} {s['complex']:8.4f} {s['homology']:8.4f} "
+            f"{s['loops']:7.4f} {res.epsilon * 100:7.2f} {len(res.loops):5d} {res.scale.tier:>7s}   "
+            f"growth x{t / base:.1f} vs 1k"
+        )
         if n == 100000:
-            good = t <= 10.0
+            good = t <= 8.0
             ok &= good
-            print(f"100k points: {t:.2f} s, target <= 10 s: {'ok' if good else 'MISSED'}")
+            print(
+                f"100k points: {t:.2f} s ({t / d:.2f}x Delaunay), target <= 8 s: {'ok' if good else 'MISSED'}"
+            )
     print("\nall targets met" if ok else "\nsome targets MISSED")
     return 0
 

@@ -388,7 +388,9 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
                                   hand_min_diameter=get_hand(hand).min_loop_diameter)
     chosen = [k for k, lp in enumerate(loops_result.loops) if lp.graspable and (loops is None or k in loops)]
     if not chosen:
-        raise NoLoopsError(f"no graspable loop ({len(loops_result.loops)} loops found, none the hand can close around)")
+        note = loops_result.regime_note() if loops_result.regime != "solid" else ""
+        found = note or f"{len(loops_result.loops)} loops found, none the hand can close around"
+        raise NoLoopsError(f"no graspable loop ({found})")
     work = prepare_segments(loops_result, chosen, mesh=mesh, approach=approach, seed=seed,
                             max_segment_length=max_segment_length, scenario=scenario,
                             decomposition=decomposition)

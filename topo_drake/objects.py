@@ -32,9 +32,9 @@ import argparse
 import functools
 import math
 import types
-from importlib import resources
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -68,8 +68,13 @@ class ObjectSpec:
     source: str = "procedural"
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "description": self.description,
-                "expected_b1": self.expected_b1, "params": dict(self.params), "source": self.source}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "expected_b1": self.expected_b1,
+            "params": dict(self.params),
+            "source": self.source,
+        }
 
 
 # --------------------------------------------------------------------------- primitives
@@ -102,7 +107,9 @@ def _segment_capsule(p0, p1, radius: float, count=(16, 16)) -> trimesh.Trimesh:
 def _box(lo, hi) -> trimesh.Trimesh:
     """Axis-aligned box between corners lo (3,) and hi (3,), metres."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix(0.5 * (lo + hi)))
+    return trimesh.creation.box(
+        extents=hi - lo, transform=trimesh.transformations.translation_matrix(0.5 * (lo + hi))
+    )
 
 
 def _torus(major: float, minor: float, centre=(0.0, 0.0, 0.0), sections=(96, 32)) -> trimesh.Trimesh:
@@ -121,8 +128,15 @@ DOUBLE_TORUS = dict(major=0.06, minor=0.015)
 # Cup at scale 1.0: outer radius 5 cm, height 12 cm, wall 9 mm, bottom 10 mm; handle bar radius
 # 10 mm with a free opening 7 cm high and 5.5 cm deep: it admits the Barrett fingers (25 mm
 # wide) down to scale 0.6 (3.3 cm) but not at 0.4 (2.2 cm), as in the paper's Fig. 6 / 7.
-CUP = dict(radius=0.05, height=0.12, wall=0.009, bottom=0.010,
-           handle_bar=0.010, handle_free_height=0.07, handle_free_depth=0.055)
+CUP = dict(
+    radius=0.05,
+    height=0.12,
+    wall=0.009,
+    bottom=0.010,
+    handle_bar=0.010,
+    handle_free_height=0.07,
+    handle_free_depth=0.055,
+)
 
 
 def make_torus() -> trimesh.Trimesh:
@@ -185,10 +199,26 @@ def _cup_unit() -> trimesh.Trimesh:
 # Chair 26 x 26 x 43 cm, an armchair with ladder sides: seat 1.6 cm thick at 11 cm; per side a
 # ladder of 1 cm bars with three 18.6 x 7.4 cm windows under a 7.2 cm armrest; a 9.6 x 6.4 cm
 # handle slot in the solid back: genus 7. Stable edge limits 4.4-5.5 cm (models/objects/README.md).
-CHAIR = dict(width=0.26, depth=0.26, seat_height=0.11, seat_thickness=0.016, leg=0.02,
-             ladder_inset=0.058, ladder_end=0.028, bar_thickness=0.01, bar_height=0.018, window=0.074,
-             sill=0.024, arm_width=0.072, arm_thickness=0.016, back_thickness=0.02, back_height=0.19,
-             slot_width=0.096, slot_height=0.064, slot_top=0.024)
+CHAIR = dict(
+    width=0.26,
+    depth=0.26,
+    seat_height=0.11,
+    seat_thickness=0.016,
+    leg=0.02,
+    ladder_inset=0.058,
+    ladder_end=0.028,
+    bar_thickness=0.01,
+    bar_height=0.018,
+    window=0.074,
+    sill=0.024,
+    arm_width=0.072,
+    arm_thickness=0.016,
+    back_thickness=0.02,
+    back_height=0.19,
+    slot_width=0.096,
+    slot_height=0.064,
+    slot_top=0.024,
+)
 
 
 def make_chair() -> trimesh.Trimesh:
@@ -218,8 +248,10 @@ def make_chair() -> trimesh.Trimesh:
     z_head = zs + sill + 3 * win + 2 * bh
     z_arm = z_head + sill
     for x in (-xa, xa):
-        def bar(y0, y1, z0, z1):
+
+        def bar(y0, y1, z0, z1, x=x):
             return _box([x - bx / 2, y0, z0], [x + bx / 2, y1, z1])
+
         parts += [bar(y - bh / 2, y + bh / 2, zs - ts / 2, z_arm + c["arm_thickness"] / 2) for y in (-ya, ya)]
         parts += [bar(-ya, ya, zs - ts / 2, zs + sill), bar(-ya, ya, z_head, z_arm + c["arm_thickness"] / 2)]
         parts += [bar(-ya, ya, z, z + bh) for z in (zs + sill + win, zs + sill + 2 * win + bh)]
@@ -227,15 +259,19 @@ def make_chair() -> trimesh.Trimesh:
         parts.append(_box([x - aw / 2, -D / 2, z_arm], [x + aw / 2, D / 2, z_arm + c["arm_thickness"]]))
     tb, hb = c["back_thickness"], c["back_height"]
     z1 = zs + hb - c["slot_top"]
-    slot = _box([-c["slot_width"] / 2, -D / 2 - 0.01, z1 - c["slot_height"]], [c["slot_width"] / 2, -D / 2 + tb + 0.01, z1])
+    slot = _box(
+        [-c["slot_width"] / 2, -D / 2 - 0.01, z1 - c["slot_height"]],
+        [c["slot_width"] / 2, -D / 2 + tb + 0.01, z1],
+    )
     parts.append(_difference(_box([-xa, -D / 2, zs - ts / 2], [xa, -D / 2 + tb, zs + hb]), slot))
     return _union(parts)
 
 
 # Scissors: two finger rings (ring radius 4.5 cm, tube 9 mm; 7.2 cm free diameter) fused side
 # by side, a 17 cm tapered blade and a pivot screw.
-SCISSORS = dict(ring_major=0.045, ring_minor=0.009, blade_length=0.17, blade_width=0.032,
-                blade_thickness=0.014)
+SCISSORS = dict(
+    ring_major=0.045, ring_minor=0.009, blade_length=0.17, blade_width=0.032, blade_thickness=0.014
+)
 
 
 def make_scissors() -> trimesh.Trimesh:
@@ -246,9 +282,11 @@ def make_scissors() -> trimesh.Trimesh:
     rings = [_torus(R, r, (-dx, -R, 0.0), sections=(72, 24)), _torus(R, r, (dx, -R, 0.0), sections=(72, 24))]
     w, t, L = c["blade_width"], c["blade_thickness"], c["blade_length"]
     y0 = -0.25 * R
-    pts = np.array([[sx * w / 2, y0, sz * t / 2] for sx in (-1, 1) for sz in (-1, 1)]
-                   + [[sx * w * 0.35, y0 + 0.6 * L, sz * t * 0.4] for sx in (-1, 1) for sz in (-1, 1)]
-                   + [[sx * 0.004, y0 + L, sz * 0.003] for sx in (-1, 1) for sz in (-1, 1)])
+    pts = np.array(
+        [[sx * w / 2, y0, sz * t / 2] for sx in (-1, 1) for sz in (-1, 1)]
+        + [[sx * w * 0.35, y0 + 0.6 * L, sz * t * 0.4] for sx in (-1, 1) for sz in (-1, 1)]
+        + [[sx * 0.004, y0 + L, sz * 0.003] for sx in (-1, 1) for sz in (-1, 1)]
+    )
     blade = trimesh.convex.convex_hull(pts)
     screw = trimesh.creation.cylinder(radius=0.008, height=t + 0.006, sections=32)
     screw.apply_translation([0.0, y0 + 0.12 * L, 0.0])
@@ -313,17 +351,36 @@ OBJECTS: dict[str, ObjectSpec] = {
     for s in [
         ObjectSpec("torus", "solid torus, ring radius 8 cm, tube radius 1.5 cm", 1),
         ObjectSpec("double_torus", "two fused tori (ring 6 cm, tube 1.5 cm), genus 2", 2),
-        ObjectSpec("cup", "cup 10 cm x 12 cm, D handle with a 7 x 5.5 cm opening (at scale 1); param scale 0.4..1.4",
-                   1, types.MappingProxyType({"scale": 1.0})),
-        ObjectSpec("chair", "armchair 26 x 26 x 43 cm: two ladder sides of 3 windows under armrests (6 holes), handle slot in the back (1 hole)", 7),
+        ObjectSpec(
+            "cup",
+            "cup 10 cm x 12 cm, D handle with a 7 x 5.5 cm opening (at scale 1); param scale 0.4..1.4",
+            1,
+            types.MappingProxyType({"scale": 1.0}),
+        ),
+        ObjectSpec(
+            "chair",
+            "armchair 26 x 26 x 43 cm: two ladder sides of 3 windows under armrests (6 holes), "
+            "handle slot in the back (1 hole)",
+            7,
+        ),
         ObjectSpec("scissors", "closed scissors, two finger rings (7.2 cm free diameter), 17 cm blade", 2),
-        ObjectSpec("toy", "ring (7 cm, tube 1.7 cm) with knobs, spikes and ridges: one hole, intricate surface", 1),
+        ObjectSpec(
+            "toy", "ring (7 cm, tube 1.7 cm) with knobs, spikes and ridges: one hole, intricate surface", 1
+        ),
         ObjectSpec("sphere", "solid ball, radius 6 cm (control, no hole)", 0),
         ObjectSpec("box", "solid box 16 x 10 x 8 cm (control, no hole)", 0),
-        ObjectSpec("ycb_mug", "YCB 025_mug scan (real size, not watertight); hole: the handle", 1,
-                   source="models/objects/ycb/025_mug.obj"),
-        ObjectSpec("ycb_scissors", "YCB 037_scissors scan (real size, as scanned); holes: the two finger rings", 2,
-                   source="models/objects/ycb/037_scissors.obj"),
+        ObjectSpec(
+            "ycb_mug",
+            "YCB 025_mug scan (real size, not watertight); hole: the handle",
+            1,
+            source="models/objects/ycb/025_mug.obj",
+        ),
+        ObjectSpec(
+            "ycb_scissors",
+            "YCB 037_scissors scan (real size, as scanned); holes: the two finger rings",
+            2,
+            source="models/objects/ycb/037_scissors.obj",
+        ),
     ]
 }
 
@@ -349,10 +406,14 @@ def check_scale(scale) -> float:
     try:
         s = float(scale)
     except (TypeError, ValueError):
-        raise ParameterError(f"cup scale must be a number in [{CUP_SCALE_RANGE[0]}, {CUP_SCALE_RANGE[1]}], got {scale!r}") from None
+        raise ParameterError(
+            f"cup scale must be a number in [{CUP_SCALE_RANGE[0]}, {CUP_SCALE_RANGE[1]}], got {scale!r}"
+        ) from None
     lo, hi = CUP_SCALE_RANGE
     if not (math.isfinite(s) and lo - 1e-12 <= s <= hi + 1e-12):
-        raise ParameterError(f"cup scale must be in [{lo}, {hi}] (the paper's 40%..140% sweep), got {scale!r}")
+        raise ParameterError(
+            f"cup scale must be in [{lo}, {hi}] (the paper's 40%..140% sweep), got {scale!r}"
+        )
     return s
 
 
@@ -363,14 +424,16 @@ def _spec(name: str) -> ObjectSpec:
         raise InputError(f"unknown object '{name}' (valid: {', '.join(OBJECTS)})") from None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _cached(name: str) -> trimesh.Trimesh:
     spec = OBJECTS[name]
     if spec.source == "procedural":
         return _BUILDERS[name]()
     path = MODELS_DIR.parent.parent / spec.source
     if not path.is_file():
-        raise InputError(f"object '{name}': mesh file {path} is missing (vendored YCB scans belong in models/objects/ycb/)")
+        raise InputError(
+            f"object '{name}': mesh file {path} is missing (vendored YCB scans belong in models/objects/ycb/)"
+        )
     return trimesh.load(path, force="mesh")
 
 
@@ -415,8 +478,14 @@ def describe_objects() -> list[dict]:
     rows = []
     for name, spec in OBJECTS.items():
         mesh = _cached(name)
-        rows.append({"name": name, "extents": [float(e) for e in mesh.extents],
-                     "expected_b1": spec.expected_b1, "description": spec.description})
+        rows.append(
+            {
+                "name": name,
+                "extents": [float(e) for e in mesh.extents],
+                "expected_b1": spec.expected_b1,
+                "description": spec.description,
+            }
+        )
     return rows
 
 
@@ -429,8 +498,9 @@ def write_meshes(directory: str | Path) -> list[Path]:
         if spec.source != "procedural":
             continue
         path = directory / f"{name}.obj"
-        get_mesh(name).export(path, file_type="obj", include_normals=False, include_texture=False,
-                              digits=9, header=None)
+        get_mesh(name).export(
+            path, file_type="obj", include_normals=False, include_texture=False, digits=9, header=None
+        )
         written.append(path)
     return written
 

@@ -9,6 +9,7 @@ import trimesh
 from cli_run import one_error_line, run_main, snapshot
 from conftest import torus_points
 
+from topo_drake.hands import get_hand
 from topo_drake.objects import get_mesh
 
 
@@ -144,9 +145,7 @@ def test_mesh_in_centimetres_is_hinted_and_its_loop_too_wide(work):
     assert "2.4 m across" in out and "--scale 0.01" in out
     data = json.loads((work / "l.json").read_text())
     assert [lp["graspable"] for lp in data["loops"]] == [False]
-    from topo_drake.hand_limits import loop_diameter_limits
-
-    hmax = loop_diameter_limits("barrett")[1]
+    hmax = get_hand("barrett").max_loop_diameter
     assert f"hand maximum {hmax * 1000:.0f} mm" in data["loops"][0]["reason"]
     assert data["loops"][0]["min_inner_diameter"] > hmax
     assert set(snapshot(work)) - set(before) == {"l.json"}

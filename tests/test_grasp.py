@@ -116,3 +116,17 @@ def test_cli_grasp_without_loops_exits_2(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "no graspable loop" in proc.stderr
     assert not (tmp_path / "grasps.json").exists()
+
+
+@pytest.mark.parametrize("lo, hi", [(0.1, 1.0), (1.0, 0.1)])
+def test_autograsp_march_runs_either_way(lo, hi):
+    """Auto-grasp's march finds the first contact towards hi from either side (a hand whose
+    closing_sign is -1 closes towards u_lower), to within the bisection's resolution."""
+    from topo_drake.autograsp import BISECTIONS, _march
+
+    contact, step = 0.637, 0.05
+    touches = (lambda x: x >= contact) if hi > lo else (lambda x: x <= contact)
+    x, touched = _march(touches, lo, hi, step)
+    assert touched and not touches(x)
+    assert abs(x - contact) <= step / 2**BISECTIONS
+    assert _march(lambda x: False, lo, hi, step) == (hi, False)

@@ -26,19 +26,25 @@ R_, J_ = {1: -1, 2: 1, 3: 0}, {1: 1, 2: 1, 3: -1}
 def craig(a, alpha, d, theta):
     """Craig's (modified) D-H transform from {i-1} to {i}."""
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st, 0.0, a],
-                     [st * ca, ct * ca, -sa, -sa * d],
-                     [st * sa, ct * sa, ca, ca * d],
-                     [0.0, 0.0, 0.0, 1.0]])
+    return np.array(
+        [
+            [ct, -st, 0.0, a],
+            [st * ca, ct * ca, -sa, -sa * d],
+            [st * sa, ct * sa, ca, ca * d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def finger_origins(k, spread, flex):
     """Origins of frames 1..4 (knuckle, proximal, distal, tip) of finger k in the wrist frame, (4,3)."""
     theta2, theta3 = flex, flex / 3.0
-    Ts = [craig(R_[k] * AW, 0.0, DW, R_[k] * spread - math.pi / 2 * J_[k]),
-          craig(A1, math.pi / 2, 0.0, theta2 + PHI2),
-          craig(A2, 0.0, 0.0, theta3 + PHI3),
-          craig(A3, -math.pi / 2, D3, 0.0)]
+    Ts = [
+        craig(R_[k] * AW, 0.0, DW, R_[k] * spread - math.pi / 2 * J_[k]),
+        craig(A1, math.pi / 2, 0.0, theta2 + PHI2),
+        craig(A2, 0.0, 0.0, theta3 + PHI3),
+        craig(A3, -math.pi / 2, D3, 0.0),
+    ]
     T = np.eye(4)
     out = []
     for Ti in Ts:
@@ -138,8 +144,13 @@ def test_fingertip_at_zero_matches_hand_dimensions(scene):
     a1, a2 = scene.control_curves()
     # F3 flat (theta2 = 0, theta3 = 0 + 42 deg): tip = base + A1 + A2 along y, then the bent distal.
     tip3 = a1[-1]
-    want = np.array([0.0, A1 + A2 + A3 * math.cos(PHI3) - D3 * math.sin(PHI3),
-                     DW + A3 * math.sin(PHI3) + D3 * math.cos(PHI3)])
+    want = np.array(
+        [
+            0.0,
+            A1 + A2 + A3 * math.cos(PHI3) - D3 * math.sin(PHI3),
+            DW + A3 * math.sin(PHI3) + D3 * math.cos(PHI3),
+        ]
+    )
     np.testing.assert_allclose(tip3, want, atol=1e-12)
     np.testing.assert_allclose(a1[3], [-AW, 0, DW], atol=1e-12)
     np.testing.assert_allclose(a2[3], [AW, 0, DW], atol=1e-12)
@@ -228,7 +239,9 @@ def test_integrate_steps_and_clamps(scene):
     dp = np.array([0, 0, 0.5, 0.1, 0, 0, -1.0, 0.2, 0.0, 1.0])
     X2, u2 = scene.integrate(X, u, dp, 0.5)
     np.testing.assert_allclose(X2.translation(), [0.05, 0, 0.1], atol=1e-12)
-    np.testing.assert_allclose(X2.rotation().matrix(), RotationMatrix.MakeZRotation(0.25).matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        X2.rotation().matrix(), RotationMatrix.MakeZRotation(0.25).matrix(), atol=1e-12
+    )
     np.testing.assert_allclose(u2, [0.0, 0.2, 0.1, math.radians(140)], atol=1e-12)
     with pytest.raises(ParameterError, match=r"tangent step must be a finite \(10,\) array"):
         scene.integrate(X, u, np.zeros(9), 0.1)
@@ -239,8 +252,11 @@ def test_pose_formats_and_errors(scene):
     lst = pose_to_list(X)
     np.testing.assert_allclose(as_pose(lst).GetAsMatrix4(), X.GetAsMatrix4(), atol=1e-12)
     np.testing.assert_allclose(as_pose(X.GetAsMatrix4()).GetAsMatrix4(), X.GetAsMatrix4(), atol=1e-12)
-    with pytest.raises(ParameterError, match=r"pose must be a RigidTransform, a \(4,4\) matrix or "
-                                             r"\[x, y, z, qw, qx, qy, qz\]; got shape \(6,\)"):
+    with pytest.raises(
+        ParameterError,
+        match=r"pose must be a RigidTransform, a \(4,4\) matrix or "
+        r"\[x, y, z, qw, qx, qy, qz\]; got shape \(6,\)",
+    ):
         scene.set_configuration(np.zeros(6), np.zeros(4))
     with pytest.raises(ParameterError, match="pose quaternion has zero norm"):
         scene.set_configuration([0, 0, 0, 0, 0, 0, 0], np.zeros(4))
@@ -278,7 +294,10 @@ def test_closing_description():
                                 closing_plane_normal_P=np.array([0.0, 2.0, 0.0]))
     assert other.closing_u == (0, 1, 2, 3)
     np.testing.assert_allclose(other.closing_plane_normal_P, [0.0, 1.0, 0.0])
-    with pytest.raises(ParameterError, match=r"hand 'bad': closing_u must be distinct indices into u \(0\.\.3\), got \(1, 4\)"):
+    with pytest.raises(
+        ParameterError,
+        match=r"hand 'bad': closing_u must be distinct indices into u \(0\.\.3\), got \(1, 4\)",
+    ):
         dataclasses.replace(hand, name="bad", closing_u=(1, 4))
     with pytest.raises(ParameterError, match="hand 'bad': closing_plane_normal_P must be a non-zero finite"):
         dataclasses.replace(hand, name="bad", closing_plane_normal_P=np.zeros(3))
@@ -360,3 +379,87 @@ def test_integrate_q_equals_pose_round_trip(scene):
         scene.integrate_q(q, np.full(10, np.nan), 0.1)
     with pytest.raises(ParameterError, match="q holds a zero or non-finite palm quaternion"):
         scene.integrate_q(np.zeros(15), np.zeros(10), 0.1)
+
+
+def test_hand_scale_and_start_fields():
+    """The Barrett's loop-size bounds, start and auto-grasp parameters, and their checks."""
+    import dataclasses
+
+    hand = get_hand("barrett")
+    assert hand.min_loop_diameter == 0.03 and hand.start_distance == 0.5 and hand.start_axis == "V1"
+    assert hand.pregrasp_standoffs == (0.15, 0.12, 0.18, 0.20) and hand.closing_step == 0.05
+    assert hand.closing_signs == (1.0, 1.0, 1.0)
+    assert [hand.closed_limit(k) for k in hand.closing_u] == list(hand.u_upper[1:])
+    flipped = dataclasses.replace(hand, name="flipped", closing_signs=(1, -1, 1))
+    assert flipped.closed_limit(2) == hand.u_lower[2] and flipped.closed_limit(1) == hand.u_upper[1]
+    bad = {
+        "closing_signs": (1, 1),
+        "start_axis": "V3",
+        "start_distance": 0.0,
+        "closing_step": -1.0,
+        "max_loop_diameter": 0.01,
+        "pregrasp_standoffs": (),
+    }
+    for key, value in bad.items():
+        with pytest.raises(ParameterError, match=rf"^hand 'bad': {key} "):
+            dataclasses.replace(hand, name="bad", **{key: value})
+    fields = {f.name: f for f in dataclasses.fields(hand)}
+    for key in ("closing_step", "pregrasp_standoffs"):
+        assert fields[key].kw_only and fields[key].default is dataclasses.MISSING  # every hand states it
+
+
+def test_max_loop_diameter_is_the_fingertip_span(scene):
+    """max_loop_diameter is the widest fingertip-to-fingertip distance of the model's forward
+    kinematics over the spread (fingers flat, and slightly flexed), within 5 mm."""
+    import itertools
+
+    hand = scene.hand
+    ctx = scene.plant.CreateDefaultContext()
+    widest = 0.0
+    for spread, flex in itertools.product(np.linspace(0.0, np.pi, 13), (0.0, 0.2)):
+        scene.plant.SetPositions(ctx, scene.q_from(RigidTransform(), np.array([spread, flex, flex, flex])))
+        tips = [scene.plant.GetFrameByName(f"f{k}_tip").CalcPoseInWorld(ctx).translation() for k in (1, 2, 3)]
+        widest = max(widest, max(np.linalg.norm(a - b) for a, b in itertools.combinations(tips, 2)))
+    assert abs(widest - hand.max_loop_diameter) < 0.005
+
+
+def test_loop_size_filter_comes_from_the_hand(tmp_path):
+    """The topology layer takes a number (default 0: every loop); the command line passes the
+    hand's min_loop_diameter: the 40 % cup's 15 mm handle is rejected for the Barrett hand."""
+    import json
+    import subprocess
+    import sys
+
+    from topo_drake.io import load_points
+    from topo_drake.topology import find_loops
+
+    cloud = load_points("cup", scale=0.4, points=1000, noise=0.0, seed=0)
+    loops = find_loops(cloud.points, seed=0).loops
+    assert loops and all(lp.graspable for lp in loops)
+    out = tmp_path / "loops.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "topo_drake.cli",
+            "loops",
+            "cup",
+            "--scale",
+            "0.4",
+            "--points",
+            "1000",
+            "--noise",
+            "0",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(out.read_text())["loops"]
+    assert [lp["min_inner_diameter"] for lp in got] == pytest.approx([lp.min_inner_diameter for lp in loops])
+    assert not any(lp["graspable"] for lp in got)
+    assert all(lp["reason"].endswith("< hand minimum 30 mm") for lp in got)

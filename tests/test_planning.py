@@ -51,17 +51,23 @@ class IndependentCollisionCheck:
             for part in m.split(only_watertight=False):
                 hull = part.convex_hull
                 c = hull.vertices.mean(axis=0)
-                self.pieces.append((hull.face_normals.copy(),
-                                    np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0]),
-                                    c, float(np.linalg.norm(hull.vertices - c, axis=1).max())))
+                self.pieces.append(
+                    (
+                        hull.face_normals.copy(),
+                        np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0]),
+                        c,
+                        float(np.linalg.norm(hull.vertices - c, axis=1).max()),
+                    )
+                )
         hand_all = trimesh.util.concatenate(meshes)
         hand_points = trimesh.sample.sample_surface(hand_all, int(hand_all.area / spacing**2), seed=1)[0]
         self.hand_tree = cKDTree(hand_points)
         self.radius = float(np.linalg.norm(hand_all.vertices, axis=1).max()) + 0.005
         self.contact = contact
         n_obj = int(object_mesh.area / spacing**2)
-        self.object_points = np.vstack([trimesh.sample.sample_surface(object_mesh, n_obj, seed=2)[0],
-                                        object_mesh.vertices])
+        self.object_points = np.vstack(
+            [trimesh.sample.sample_surface(object_mesh, n_obj, seed=2)[0], object_mesh.vertices]
+        )
         self.tree = cKDTree(self.object_points)
 
     def collides(self, x, quat) -> bool:
@@ -96,8 +102,9 @@ def _quat(wxyz):
     return Quaternion(np.asarray(wxyz, float) / np.linalg.norm(wxyz))
 
 
-def _pose(x, R=np.eye(3)):
-    return RigidTransform(RotationMatrix(np.asarray(R, float)), np.asarray(x, float))
+def _pose(x, R=None):
+    R = np.eye(3) if R is None else np.asarray(R, float)
+    return RigidTransform(RotationMatrix(R), np.asarray(x, float))
 
 
 # ----------------------------------------------------------------------------- a wall between poses
@@ -119,8 +126,9 @@ WALL_GOAL = _pose([0.12, 0.0, 0.0], FACING_X)
 @pytest.fixture(scope="module")
 def wall_paths(wall_scene):
     scene, _ = wall_scene
-    return {seed: plan_approach(scene, WALL_START, WALL_GOAL, seed=seed, time_budget=5.0) for seed in (3, 3, 4)
-            } | {"again": plan_approach(scene, WALL_START, WALL_GOAL, seed=3, time_budget=5.0)}
+    return {
+        seed: plan_approach(scene, WALL_START, WALL_GOAL, seed=seed, time_budget=5.0) for seed in (3, 3, 4)
+    } | {"again": plan_approach(scene, WALL_START, WALL_GOAL, seed=3, time_budget=5.0)}
 
 
 def test_wall_blocks_the_straight_motion(wall_scene):
@@ -198,13 +206,19 @@ def test_start_or_goal_in_collision(wall_scene):
 
 
 # ----------------------------------------------------------------------------- errors
-@pytest.mark.parametrize("kwargs, message", [
-    ({"planner": "prm"}, "unknown planner 'prm'; choose one of: " + ", ".join(PLANNERS)),
-    ({"time_budget": 0.0}, "planning time budget must be a positive number of seconds, got 0.0"),
-    ({"clearance": -0.001}, "clearance must be a finite non-negative distance in metres, got -0.001"),
-    ({"resolution": (0.005, 0.0)}, "resolution must be two positive numbers (metres, radians), got (0.005, 0.0)"),
-    ({"resolution": 0.005}, "resolution must be (metres, radians), got 0.005"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"planner": "prm"}, "unknown planner 'prm'; choose one of: " + ", ".join(PLANNERS)),
+        ({"time_budget": 0.0}, "planning time budget must be a positive number of seconds, got 0.0"),
+        ({"clearance": -0.001}, "clearance must be a finite non-negative distance in metres, got -0.001"),
+        (
+            {"resolution": (0.005, 0.0)},
+            "resolution must be two positive numbers (metres, radians), got (0.005, 0.0)",
+        ),
+        ({"resolution": 0.005}, "resolution must be (metres, radians), got 0.005"),
+    ],
+)
 def test_bad_parameters(wall_scene, kwargs, message):
     scene, _ = wall_scene
     with pytest.raises(ParameterError) as err:
@@ -273,7 +287,7 @@ def test_goal_region_and_goal_starts(torus_wall):
     X0, _ = system.scene.pose_u_from(initial_configuration(system, target)[0])
     goals = planning.pregrasp_poses(target, X0.rotation().matrix(), hand)
     starts = planning.goal_start_poses(target, goals, hand)
-    assert len(goals) == len(starts) == len(planning.GOAL_TILTS) * len(planning.STANDOFFS)
+    assert len(goals) == len(starts) == len(planning.GOAL_TILTS) * len(hand.pregrasp_standoffs)
 
     def centre_axis(x, q):
         R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
@@ -288,10 +302,14 @@ def test_goal_region_and_goal_starts(torus_wall):
         np.testing.assert_allclose(target.M - cg, np.linalg.norm(target.M - cg) * ag, atol=1e-9)  # faces M_i
         assert abs(ag @ target.T) < 1e-9  # the approach axis stays in Pi_i
         assert np.linalg.norm(cs - target.M) == pytest.approx(0.5, abs=1e-9)
-        np.testing.assert_allclose(cs - target.M, (cg - target.M) * 0.5 / np.linalg.norm(cg - target.M), atol=1e-9)
+        np.testing.assert_allclose(
+            cs - target.M, (cg - target.M) * 0.5 / np.linalg.norm(cg - target.M), atol=1e-9
+        )
         tilts.append(np.degrees(np.arctan2(np.cross(target.V1, ag) @ target.T, ag @ target.V1)))
     # turned by every |tilt| of GOAL_TILTS, up to 180 degrees (approaching from the loop's centre)
-    assert sorted({abs(round(t)) for t in tilts}) == sorted({abs(round(np.degrees(t))) for t in planning.GOAL_TILTS})
+    assert sorted({abs(round(t)) for t in tilts}) == sorted(
+        {abs(round(np.degrees(t))) for t in planning.GOAL_TILTS}
+    )
 
 
 def test_rrt_approach_direct_when_free(torus_wall):
@@ -340,3 +358,33 @@ def test_quiet_output_and_verbose_log(tmp_path, wall_paths):
     assert loud.returncode == 0, loud.stderr
     assert "RRTConnect" in loud.stderr + loud.stdout
     assert _path_line(loud.stdout) == wall_paths[3].path_poses
+
+
+# ----------------------------------------------------------------------------- start axes of a hand
+@pytest.mark.parametrize("hand_name", ["barrett", "wsg"])
+def test_start_pose_along_the_hand_start_axis(hand_name):
+    """start_rotation/start_position for each hand: its approach axis along its start axis (V_i1,
+    or V_i2 for the WSG), its closing-plane normal along +-T_i (fingers in Pi_i), a proper rotation,
+    and the palm centre start_distance behind M_i (checked against scipy's rotations)."""
+    from types import SimpleNamespace
+
+    from scipy.spatial.transform import Rotation
+
+    from topo_drake.hands import get_hand
+    from topo_drake.planning import start_axis, start_position, start_rotation
+
+    hand = get_hand(hand_name)
+    R = Rotation.random(random_state=7).as_matrix()
+    target = SimpleNamespace(M=np.array([0.1, -0.2, 0.3]), T=R[:, 0], V1=R[:, 1], V2=R[:, 2])
+    expected = R[:, 2] if hand.start_axis == "V2" else R[:, 1]
+    np.testing.assert_allclose(start_axis(target, hand), expected, atol=1e-15)
+    for flip, sign in ((False, 1.0), (True, -1.0)):
+        Rp = start_rotation(target, flip, hand)
+        np.testing.assert_allclose(Rotation.from_matrix(Rp).as_matrix(), Rp, atol=1e-12)
+        assert np.linalg.det(Rp) == pytest.approx(1.0)
+        np.testing.assert_allclose(Rp @ hand.approach_axis_P, expected, atol=1e-12)
+        np.testing.assert_allclose(Rp @ hand.closing_plane_normal_P, sign * target.T, atol=1e-12)
+        x = start_position(target, Rp, hand)
+        np.testing.assert_allclose(
+            x + Rp @ hand.palm_centre_P, target.M - hand.start_distance * expected, atol=1e-12
+        )

@@ -47,7 +47,9 @@ def replay_file(one_grasp, tmp_path_factory):
     data = json.loads(json.dumps(hyp.to_dict()))
     trajectory = grasp_trajectory(system, data, loop)
     path = tmp_path_factory.mktemp("replay") / "grasp.html"
-    write_grasp_replay(cloud.mesh, trajectory, path, points=cloud.points, decomposition=system.scene.decomposition)
+    write_grasp_replay(
+        cloud.mesh, trajectory, path, points=cloud.points, decomposition=system.scene.decomposition
+    )
     return trajectory, path
 
 
@@ -58,7 +60,9 @@ def test_trajectory_reproduces_the_hypothesis(one_grasp, replay_file):
     trajectory, _ = replay_file
     scene = system.scene
     # starts at the recorded start pose with the open hand, ends at the recorded final grasp
-    np.testing.assert_allclose(pose_to_list(scene.pose_u_from(trajectory.q[0])[0]), hyp.start_pose, atol=1e-12)
+    np.testing.assert_allclose(
+        pose_to_list(scene.pose_u_from(trajectory.q[0])[0]), hyp.start_pose, atol=1e-12
+    )
     X, u = scene.pose_u_from(trajectory.q[-1])
     np.testing.assert_allclose(pose_to_list(X), hyp.pose, atol=1e-9)
     np.testing.assert_allclose(u, hyp.u, atol=1e-9)
@@ -97,10 +101,25 @@ def test_chromium_finds_the_scene(replay_file, one_grasp):
     exe = _chromium()
     with tempfile.TemporaryDirectory() as profile:
         proc = subprocess.run(
-            [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-             "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={profile}",
-             "--virtual-time-budget=5000", "--dump-dom", path.resolve().as_uri()],
-            capture_output=True, text=True, timeout=180, env={**os.environ, "HOME": profile})
+            [
+                exe,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                "--virtual-time-budget=5000",
+                "--dump-dom",
+                path.resolve().as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+            env={**os.environ, "HOME": profile},
+        )
     assert proc.returncode == 0, proc.stderr[-2000:]
     dom = proc.stdout
     # the scene tree is built by the viewer's JavaScript: absent from the file, present in the DOM
@@ -146,8 +165,16 @@ def test_rrt_hypothesis_replays_its_approach_path(one_grasp):
     cloud, loop, system, _ = one_grasp
     loops = find_loops(cloud.points, seed=0)
     frames = segment_frames(subdivide_loop(loop, 0.2))
-    hyp = grasp_segment(system, loop, 0, 3, SegmentTarget.from_frames(frames, 3), loops.complex.boundary_surface(),
-                        "rrt", seed=5)
+    hyp = grasp_segment(
+        system,
+        loop,
+        0,
+        3,
+        SegmentTarget.from_frames(frames, 3),
+        loops.complex.boundary_surface(),
+        "rrt",
+        seed=5,
+    )
     assert hyp.accepted and len(hyp.approach_path) >= 2, hyp.reason
     trajectory = grasp_trajectory(system, json.loads(json.dumps(hyp.to_dict())), loop)
     assert trajectory.deviation < 1e-9

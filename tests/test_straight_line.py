@@ -98,10 +98,10 @@ def _exact_rule(solid: trimesh.Trimesh, hand, m, step=0.002, surface=0.01, gap=0
         first_in = int(np.argmax(inside))
         out = np.flatnonzero(~inside[first_in:]) + first_in
         # the first free stretch of >= gap after the bar
-        run_ok = [k for k in out if (~inside[k:k + int(round(gap / step))]).all()]
+        run_ok = [k for k in out if (~inside[k : k + int(round(gap / step))]).all()]
         if not run_ok:
             return False
-        return bool(inside[run_ok[0]:].any())
+        return bool(inside[run_ok[0] :].any())
     return bool(inside[t > surface].any())
 
 

@@ -1,7 +1,7 @@
 """Auto-grasp (paper Sec. IV, ref. [25]): close the hand on the object after the controller.
 
 1. Move the hand forward along its approach axis until contact (signed distance to the object
-   within ``contact`` metres), at most ``max_travel``; no contact within reach: no move.
+   within ``contact`` metres), at most ``Hand.grasp_travel``; no contact within reach: no move.
 2. Close the fingers one by one, each until one of its links touches the object or another
    (non-adjacent) hand link, or its joint limit (closing moves u[k] towards u_upper, or
    towards u_lower for a coordinate whose ``closing_signs`` entry is -1, a gripper's opening).
@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 
-CONTACT = 0.001  # m: a signed distance below this is contact
-APPROACH_STEP = 0.004  # m
-FINGER_STEP = 0.05  # rad, for revolute u
-FINGER_STEP_LENGTH = 0.002  # m, for prismatic u (hand.u_units "m")
+from topo_drake.constants import CONTACT_DISTANCE
+
+APPROACH_STEP = 0.004  # m, coarse step of the forward move
 BISECTIONS = 7
 
 
@@ -59,19 +58,21 @@ def _march(touches, lo: float, hi: float, step: float):
 def finger_links(scene, k: int) -> set[str]:
     """Hand links moved by actuated coordinate k (the bodies outboard of the joints it drives)."""
     plant, hand = scene.plant, scene.hand
-    joints = [plant.GetJointByName(n, scene.hand_instance).index()
-              for n, c in zip(hand.joint_names, hand.coupling[:, k]) if c != 0]
+    joints = [
+        plant.GetJointByName(n, scene.hand_instance).index()
+        for n, c in zip(hand.joint_names, hand.coupling[:, k])
+        if c != 0
+    ]
     bodies = plant.GetBodiesKinematicallyAffectedBy(joints)
     return {plant.get_body(b).name() for b in bodies} & set(hand.links)
 
 
-def auto_grasp(system, q, max_travel: float = 0.1, contact: float = CONTACT) -> AutoGraspResult:
+def auto_grasp(system, q, contact: float = CONTACT_DISTANCE) -> AutoGraspResult:
     """Approach until contact, then close each finger until contact or its limit.
 
     Args:
         system: a ``GraspDiagram`` (its scene and signed-distance queries).
         q: (nq,) plant positions after the controller.
-        max_travel: farthest approach (m).
         contact: contact threshold (m).
     """
     scene, hand = system.scene, system.scene.hand
@@ -84,18 +85,25 @@ def auto_grasp(system, q, max_travel: float = 0.1, contact: float = CONTACT) -> 
     def object_contact(q_try, links=None, include_self=False):
         sd = system.signed_distance(q_try, contact, include_self=include_self)
         if links is None:
-            return bool(np.any((sd.distances < contact) & (np.array(sd.others) == "object"))) if len(sd.distances) else False
-        return any(d < contact for d, name in zip(sd.distances, sd.links) if name in links) or \
-            any(d < contact for d, name in zip(sd.distances, sd.others) if name in links)
+            return (
+                bool(np.any((sd.distances < contact) & (np.array(sd.others) == "object")))
+                if len(sd.distances)
+                else False
+            )
+        return any(d < contact for d, name in zip(sd.distances, sd.links) if name in links) or any(
+            d < contact for d, name in zip(sd.distances, sd.others) if name in links
+        )
 
     travel = 0.0
     if not object_contact(scene.q_from(pose, u)):
-        s, touched = _march(lambda s: object_contact(scene.q_from(moved(s), u)), 0.0, max_travel, APPROACH_STEP)
+        s, touched = _march(
+            lambda s: object_contact(scene.q_from(moved(s), u)), 0.0, hand.grasp_travel, APPROACH_STEP
+        )
         if touched:
             travel = s
             pose = moved(s)
     fingers = {}
-    for k, sign in zip(hand.closing_u, hand.closing_signs):
+    for k in hand.closing_u:
         links = finger_links(scene, k)
         name = hand.actuated_names[k]
 
@@ -107,9 +115,7 @@ def auto_grasp(system, q, max_travel: float = 0.1, contact: float = CONTACT) -> 
         if touches(u[k]):
             fingers[name] = "contact at start"
             continue
-        limit = hand.u_upper[k] if sign > 0 else hand.u_lower[k]
-        step = FINGER_STEP_LENGTH if hand.u_units[k] == "m" else FINGER_STEP
-        x, touched = _march(touches, u[k], limit, step)
+        x, touched = _march(touches, u[k], hand.closed_limit(k), hand.closing_step)
         u[k] = x
         fingers[name] = "contact" if touched else "joint limit"
     return AutoGraspResult(q=scene.q_from(pose, u), travel=travel, fingers=fingers)

@@ -14,6 +14,7 @@ import sys
 import time
 
 from topo_drake import __version__
+from topo_drake.constants import GLI_PARTIAL, GLI_THRESHOLDS, MAX_SEGMENT_LENGTH
 from topo_drake.errors import ParameterError, TopoDrakeError
 
 log = logging.getLogger("topo_drake")
@@ -98,6 +99,8 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_loops_arguments(p: argparse.ArgumentParser) -> None:
     """The topology options (shared by loops and grasp)."""
+    from topo_drake.hands import HANDS
+
     g = p.add_argument_group("loops")
     g.add_argument("--epsilon", type=_epsilon, default="auto", metavar="E|auto",
                    help="edge limit of the filtered Delaunay complex in metres, or 'auto' (default): "
@@ -107,6 +110,9 @@ def add_loops_arguments(p: argparse.ArgumentParser) -> None:
                    help="also compute the exact basis and report how much longer the fast one is")
     g.add_argument("--min-diameter", type=_float, default=None, metavar="M",
                    help="reject loops whose inner diameter is below M metres (default: the hand's)")
+    g.add_argument("--hand", default=None,
+                   help=f"hand model: its loop-size limits and grasps (available: "
+                        f"{', '.join(HANDS.names())}; default: the scenario's, else {HANDS.default})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -179,18 +185,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
     """The grasp-pipeline options (shared by grasp and the experiments)."""
-    from topo_drake.grasp import APPROACHES, CONTROLLER_NAMES
+    from topo_drake.approaches import APPROACHES
+    from topo_drake.control import CONTROLLERS
 
     g = p.add_argument_group("grasp")
-    g.add_argument("--approach", choices=APPROACHES, default=APPROACHES[0],
-                   help=f"how the hand reaches the loop (default {APPROACHES[0]})")
-    g.add_argument("--controller", choices=CONTROLLER_NAMES, default="diffik",
+    g.add_argument("--approach", choices=APPROACHES.names(), default=APPROACHES.default,
+                   help=f"how the hand reaches the loop (default {APPROACHES.default})")
+    g.add_argument("--controller", choices=CONTROLLERS.names(), default=CONTROLLERS.default,
                    help="differential IK (default) or the paper's Jacobian transpose")
-    g.add_argument("--hand", default=None,
-                   help="hand model: barrett (BarrettHand BH8) or wsg (Schunk WSG 50 gripper); "
-                        "default: the scenario's hand (barrett)")
     g.add_argument("--segment-length", type=_float, default=None, metavar="M",
-                   help="split loop edges longer than M metres into grasp targets (default 0.015)")
+                   help=f"split loop edges longer than M metres into grasp targets "
+                        f"(default {MAX_SEGMENT_LENGTH})")
     g.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes over segments (default: the available cores)")
 
@@ -242,13 +247,14 @@ def write_family_objects(args) -> int:
     return 0
 
 
-def load_input(args):
-    """Turn INPUT and the input options into a validated PointCloud; print its notes (stdout:
-    standard error carries only the error line)."""
-    from topo_drake.io import HAND_MIN_LOOP, load_points, parse_view
+def load_input(args, hand):
+    """Turn INPUT and the input options into a validated PointCloud (downsampled for the
+    ``hand``'s smallest loop); print its notes (stdout: standard error carries only the error
+    line)."""
+    from topo_drake.io import load_points, parse_view
 
     view = parse_view(args.view) if args.view is not None else None
-    min_loop = args.min_diameter if getattr(args, "min_diameter", None) else HAND_MIN_LOOP
+    min_loop = args.min_diameter if getattr(args, "min_diameter", None) else hand.min_loop_diameter
     cloud = load_points(args.input, points=args.points, noise=args.noise, seed=args.seed,
                         view=view, scale=args.scale, downsample=not getattr(args, "no_downsample", False),
                         min_loop_diameter=min_loop)
@@ -260,29 +266,23 @@ def load_input(args):
     return cloud
 
 
-def find_input_loops(args, cloud, min_diameter=None, max_diameter=None):
-    """Run the topology stage on a loaded cloud with the loops options; loops wider than the
-    hand can span (``max_diameter``, m; default the hand's) are marked not graspable."""
-    from topo_drake.hand_limits import loop_diameter_limits, reject_wide_loops
+def find_input_loops(args, cloud, hand):
+    """Run the topology stage on a loaded cloud with the loops options: loops narrower than
+    --min-diameter, else the ``hand``'s ``min_loop_diameter``, or wider than its
+    ``max_loop_diameter`` are marked not graspable."""
+    from topo_drake.hand_limits import reject_wide_loops
     from topo_drake.topology import find_loops
 
-    limits = loop_diameter_limits(getattr(args, "hand", "barrett"))
-    kwargs = {"hand_min_diameter": limits[0]}
-    if args.min_diameter is not None:
-        kwargs["hand_min_diameter"] = args.min_diameter
-    elif min_diameter is not None:
-        kwargs["hand_min_diameter"] = min_diameter
     if args.min_diameter is not None and not args.min_diameter >= 0:
         raise ParameterError(f"--min-diameter must be >= 0 metres, got {args.min_diameter}")
     from topo_drake import memory
 
     n = len(cloud.points)
     memory.require(n * memory.TOPOLOGY_BYTES_PER_POINT, f"the loops of {n} points")
+    min_diameter = hand.min_loop_diameter if args.min_diameter is None else args.min_diameter
     result = find_loops(cloud.points, epsilon=args.epsilon, exact=args.exact,
-                        check_exact=args.check_exact, seed=args.seed, **kwargs)
-    if max_diameter is None:
-        max_diameter = limits[1]
-    reject_wide_loops(result.loops, max_diameter)
+                        check_exact=args.check_exact, seed=args.seed, hand_min_diameter=min_diameter)
+    reject_wide_loops(result.loops, hand.max_loop_diameter)
     from topo_drake import interrupts
 
     interrupts.check()
@@ -313,8 +313,11 @@ def cmd_loops(args) -> int:
             ("json", args.json, "JSON"), ("plot", args.plot, "plot"),
             ("persistence", args.plot_persistence, "persistence plot")) if path}
         t0 = time.perf_counter()
-        cloud = load_input(args)
-        result = find_input_loops(args, cloud)
+        from topo_drake.hands import HANDS, get_hand
+
+        hand = get_hand(args.hand or HANDS.default)
+        cloud = load_input(args, hand)
+        result = find_input_loops(args, cloud, hand)
         for line in result.summary_lines():
             say(args, line)
         if not result.loops and result.regime == "solid":
@@ -347,7 +350,7 @@ def grasp_summary_rows(result) -> list[dict]:
     return [{"loops": f"{s['graspable_loops']}/{s['loops']}", "start poses": s["start_poses"],
              "accepted (straight)": s["accepted_straight"], "accepted (rrt)": rrt,
              "rejected": s["rejected"], "hypotheses": s["hypotheses"],
-             "GLI>=0.75": f"{100 * s['gli>=0.75']:.0f} %", "GLI>=1.0": f"{100 * s['gli>=1.0']:.0f} %",
+             **{f"GLI>={t}": f"{100 * s[f'gli>={t}']:.0f} %" for t in GLI_THRESHOLDS},
              "median GLI": s["median_gli"], "time (s)": s["seconds"]}]
 
 
@@ -366,7 +369,7 @@ def write_grasp_outputs(result, points, out_dir, figures: bool = True,
         name = lambda f: out_dir / f  # noqa: E731
         written.append(save_figure(fig.plot_start_poses(result, points), name("start_poses.png")))
         written.append(save_figure(fig.plot_grasps(result, points), name("grasps.png")))
-        written.append(save_figure(fig.plot_grasps(result, points, min_gli=0.75), name("grasps_gli075.png")))
+        written.append(save_figure(fig.plot_grasps(result, points, min_gli=GLI_PARTIAL), name("grasps_gli075.png")))
         gli = [h.max_gauss_linking for h in result.hypotheses]
         written.append(save_figure(fig.plot_gli_boxplot({"hypotheses": gli}), name("gli_boxplot.png")))
     return written
@@ -395,8 +398,8 @@ def _grasp(args, tx) -> int:
     html_path = tx.add_file(args.html, "HTML replay") if args.html else None
     staged = tx.add_folder(out_dir)
     t0 = time.perf_counter()
-    cloud = load_input(args)
-    result_loops = find_input_loops(args, cloud, min_diameter=hand.min_loop_diameter)
+    cloud = load_input(args, hand)
+    result_loops = find_input_loops(args, cloud, hand)
     for line in result_loops.summary_lines():
         log.info(line)
     from topo_drake import status
@@ -495,9 +498,9 @@ def config_from_args(args):
 
     if getattr(args, "check_exact", False):
         log.warning("note: --check-exact is ignored by the experiments")
-    hand = getattr(args, "hand", None) or "barrett"
-    from topo_drake.hands import get_hand
+    from topo_drake.hands import HANDS, get_hand
 
+    hand = args.hand or HANDS.default
     for name in hand.split(","):  # one hand or several, comma-separated (a row per hand)
         get_hand(name.strip())
     return ExperimentConfig(

@@ -9,7 +9,7 @@ Three experiments, each a function returning an :class:`ExperimentResult` and wr
   distribution of the max Gauss linking (GLI).
 - ``objects`` (Fig. 8, 9): chair, scissors, double torus, toy and cup at 2100 points with
   sigma = 3 mm, for every approach mode (``straight``: the paper's obstruction test;
-  ``rrt``: OMPL approach paths, when ``topo_drake.grasp.APPROACHES`` has it), beside the
+  ``rrt``: OMPL approach paths, when ``topo_drake.approaches.APPROACHES`` has it), beside the
   paper's counts (loops 7, 2, 2, 1, 1; start poses 165, 15, 15, 38, 16).
 - ``real-mug`` (Fig. 10): the YCB 025_mug scan seen from one camera position (a partial view
   of ~3200 points), scaled by 2.5 as the paper did, with the collision potential taken from
@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from topo_drake.constants import GLI_LINKED, GLI_PARTIAL, MAX_SEGMENT_LENGTH
 from topo_drake.errors import NoLoopsError, ParameterError
 from topo_drake.hands import get_hand
 
@@ -85,7 +86,7 @@ class ExperimentConfig:
     over segments (default: available cores; quick: 2). controller: "diffik" or "jt".
     approaches: approach modes (default: the experiment's own: objects all available modes,
     the others "straight"). segment_length: grasp-target spacing along loops (m; default
-    ``grasp.MAX_SEGMENT_LENGTH``, quick 0.2, i.e. the loop's own edges). epsilon, exact,
+    ``constants.MAX_SEGMENT_LENGTH``, quick 0.2, i.e. the loop's own edges). epsilon, exact,
     min_diameter: loops options (min_diameter None: the hand's, except the scale sweep which
     tries every loop as the paper did). points, noise: override the paper's samples/sigma.
     figures: write PNGs. progress: tqdm bars on stderr.
@@ -115,12 +116,9 @@ class ExperimentConfig:
         if self.segment_length is not None and not (np.isfinite(self.segment_length) and self.segment_length > 0):
             raise ParameterError(f"--segment-length must be a positive length in metres, got {self.segment_length}")
         if self.approaches is not None:
-            from topo_drake.grasp import APPROACHES
+            from topo_drake.approaches import APPROACHES
 
-            self.approaches = tuple(self.approaches)
-            bad = [a for a in self.approaches if a not in APPROACHES]
-            if bad:
-                raise ParameterError(f"unknown approach {bad[0]!r}; choose one of: {', '.join(APPROACHES)}")
+            self.approaches = tuple(APPROACHES.check(a) for a in self.approaches)
 
     @property
     def hands(self) -> tuple[str, ...]:
@@ -133,8 +131,6 @@ class ExperimentConfig:
 
     def segment(self) -> float:
         """Grasp-target spacing (m)."""
-        from topo_drake.grasp import MAX_SEGMENT_LENGTH
-
         if self.segment_length is not None:
             return float(self.segment_length)
         return QUICK["segment_length"] if self.quick else MAX_SEGMENT_LENGTH
@@ -158,8 +154,8 @@ class ExperimentConfig:
 
 
 def available_approaches() -> tuple:
-    """The approach modes of this build (``grasp.APPROACHES``: "straight", and "rrt" once wired)."""
-    from topo_drake.grasp import APPROACHES
+    """The approach modes of this build (``approaches.APPROACHES``)."""
+    from topo_drake.approaches import APPROACHES
 
     paper_first = [a for a in ("straight", "rrt") if a in APPROACHES]
     return tuple(paper_first + [a for a in APPROACHES if a not in paper_first])
@@ -215,8 +211,9 @@ class RunRecord:
 
     def to_dict(self) -> dict:
         d = {k: v for k, v in asdict(self).items() if k not in ("result", "loops_result", "points")}
-        d.update({"graspable_loops": self.graspable_loops, "gli>=0.75": self.gli_share(0.75),
-                  "gli>=1.0": self.gli_share(1.0), "n_gli>=1.0": self.gli_count(1.0),
+        d.update({"graspable_loops": self.graspable_loops, f"gli>={GLI_PARTIAL}": self.gli_share(GLI_PARTIAL),
+                  f"gli>={GLI_LINKED}": self.gli_share(GLI_LINKED),
+                  f"n_gli>={GLI_LINKED}": self.gli_count(GLI_LINKED),
                   "median_gli": self.median_gli()})
         return d
 
@@ -256,7 +253,8 @@ def _loops_summary(loops_result) -> list[dict]:
 
 
 def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | None = None):
-    """``topology.find_loops`` with the config's loops options (min_diameter overrides the hand's)."""
+    """``topology.find_loops`` with the config's loops options: the hand-size filter is the
+    config's min_diameter, else ``min_diameter``, else the hand's ``min_loop_diameter``."""
     from topo_drake.topology import find_loops
 
     md = config.min_diameter if config.min_diameter is not None else min_diameter
@@ -322,7 +320,8 @@ def _pct(x: float) -> str:
 
 def _grasp_columns(r: RunRecord) -> dict:
     return {"start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
-            "GLI>=0.75": _pct(r.gli_share(0.75)), "GLI>=1.0": _pct(r.gli_share(1.0)),
+            f"GLI>={GLI_PARTIAL}": _pct(r.gli_share(GLI_PARTIAL)),
+            f"GLI>={GLI_LINKED}": _pct(r.gli_share(GLI_LINKED)),
             "median GLI": r.median_gli(), **_verify_columns(r), "time (s)": round(r.seconds, 1)}
 
 
@@ -476,8 +475,9 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
                      "edge limit (cm)": round(100 * r.epsilon, 2), "loops": f"{r.graspable_loops}/{len(r.loops)}",
                      "inner diam. (mm)": ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-",
                      "start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
-                     "GLI>=1.0": r.gli_count(1.0), "GLI>=0.75": r.gli_count(0.75), "median GLI": r.median_gli(),
-                     **_verify_columns(r), "time (s)": round(r.seconds, 1)})
+                     f"GLI>={GLI_LINKED}": r.gli_count(GLI_LINKED),
+                     f"GLI>={GLI_PARTIAL}": r.gli_count(GLI_PARTIAL),
+                     "median GLI": r.median_gli(), **_verify_columns(r), "time (s)": round(r.seconds, 1)})
     p = PAPER["real-mug"]
     notes = [f"paper: {p['points']} points, scaled by {p['scale']}, {p['loops']} loop, {p['hypotheses']} grasps, "
              f"{p['gli>=1.0']} of them with GLI >= 1.0.",
@@ -549,7 +549,7 @@ def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
         if r.result is not None:
             written.append(save_figure(fig.plot_start_poses(r.result, r.points), out_dir / f"start_poses_{_slug(r.label)}.png"))
             written.append(save_figure(fig.plot_grasps(r.result, r.points), out_dir / f"grasps_{_slug(r.label)}.png"))
-            t = 1.0 if exp.name == "real-mug" else 0.75
+            t = GLI_LINKED if exp.name == "real-mug" else GLI_PARTIAL
             written.append(save_figure(fig.plot_grasps(r.result, r.points, min_gli=t),
                                        out_dir / f"grasps_gli{int(100 * t):03d}_{_slug(r.label)}.png"))
     if exp.name == "objects":

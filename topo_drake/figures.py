@@ -7,7 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from topo_drake.constants import GLI_THRESHOLDS
 from topo_drake.hands import get_hand
+from topo_drake.poses import rotate
+
+#: length (m) of the arrows drawn along the approach axis at each start position
+APPROACH_ARROW = 0.08
 
 
 def _axes3d(fig, pos=111, title=""):
@@ -33,8 +38,12 @@ def _object(ax, points: np.ndarray, loops) -> None:
     colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink"]
     for k, lp in enumerate(loops):
         v = np.vstack([lp.vertices, lp.vertices[:1]])
-        ax.plot(*v.T, color=colours[k % len(colours)], lw=2.0 if lp.graspable else 0.8,
-                ls="-" if lp.graspable else ":")
+        ax.plot(
+            *v.T,
+            color=colours[k % len(colours)],
+            lw=2.0 if lp.graspable else 0.8,
+            ls="-" if lp.graspable else ":",
+        )
 
 
 def _new_figure(size=(6.0, 5.0)):
@@ -49,7 +58,9 @@ def _new_figure(size=(6.0, 5.0)):
 def plot_start_poses(result, points: np.ndarray):
     """Accepted (green) and rejected (red) start positions with their approach directions (Fig. 8 top)."""
     fig = _new_figure()
-    ax = _axes3d(fig, title=f"start poses: {len(result.hypotheses)} accepted, {len(result.rejected)} rejected")
+    ax = _axes3d(
+        fig, title=f"start poses: {len(result.hypotheses)} accepted, {len(result.rejected)} rejected"
+    )
     _object(ax, points, result.loops.loops)
     allp = [points]
     a_P = get_hand(result.hand).approach_axis_P
@@ -59,24 +70,18 @@ def plot_start_poses(result, points: np.ndarray):
         x = np.array([h.start_pose[:3] for h in hyps])
         ax.scatter(*x.T, s=12, c=colour, depthshade=False)
         for h in hyps:
-            a = _approach_axis(h.start_pose, a_P)
-            ax.plot(*np.stack([h.start_pose[:3], np.asarray(h.start_pose[:3]) + 0.08 * a]).T, color=colour, lw=0.8)
+            x0 = np.asarray(h.start_pose[:3])
+            ax.plot(
+                *np.stack([x0, x0 + APPROACH_ARROW * rotate(h.start_pose[3:7], a_P)]).T, color=colour, lw=0.8
+            )
         allp.append(x)
     _equal(ax, np.vstack(allp))
     return fig
 
 
-def _approach_axis(pose, a_P) -> np.ndarray:
-    """The hand's approach axis a_P (3,) in world for the palm pose [x, y, z, qw, qx, qy, qz]."""
-    w, x, y, z = pose[3:7]
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    return R @ np.asarray(a_P, float)
-
-
 def plot_grasps(result, points: np.ndarray, min_gli: float | None = None):
-    """Final control curves of every hypothesis (Fig. 8 middle), or of those with max GLI >= min_gli (bottom)."""
+    """Final control curves of every hypothesis (Fig. 8 middle), or of those with max GLI >= min_gli
+    (bottom)."""
     hyps = [h for h in result.hypotheses if min_gli is None or h.max_gauss_linking >= min_gli]
     title = "final grasps" if min_gli is None else f"final grasps with max GLI >= {min_gli}"
     fig = _new_figure()
@@ -99,7 +104,7 @@ def plot_gli_boxplot(groups: dict[str, list[float]], title: str = "max Gauss lin
     data = [np.asarray(groups[k], dtype=float) for k in labels]
     ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95))
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
-    for t in (0.75, 1.0):
+    for t in GLI_THRESHOLDS:
         ax.axhline(t, color="0.7", lw=0.8, ls="--")
     ax.set_ylabel("max Gauss linking")
     ax.set_title(title, fontsize=9)

@@ -26,17 +26,14 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from topo_drake.errors import NoLoopsError, ParameterError
+from topo_drake.approaches import APPROACHES, approach_start
+from topo_drake.constants import GLI_THRESHOLDS, MAX_SEGMENT_LENGTH, REPORT_DISTANCE
+from topo_drake.control import CONTROLLERS
+from topo_drake.errors import GeometryError, NoLoopsError, ParameterError
+from topo_drake.hands import get_hand
 
 log = logging.getLogger(__name__)
 
-APPROACHES = ("rrt", "straight")  # the first is the default
-CONTROLLER_NAMES = ("diffik", "jt")
-GLI_THRESHOLDS = (0.75, 1.0)
-#: Loop edges longer than this (m) are split into equal parts for grasp targets, so that
-#: the hand is tried every ~1.5 cm along a loop (a shortest loop in a complex with 3 cm edges
-#: has few, long edges; the paper's cup gave 15-16 start poses).
-MAX_SEGMENT_LENGTH = 0.015
 
 
 def subdivide_loop(vertices, max_length: float = MAX_SEGMENT_LENGTH) -> np.ndarray:
@@ -158,48 +155,20 @@ def linking_scores(curves, loop_vertices, closed: bool = False) -> np.ndarray:
     then evaluated with the curves moved 1 micrometre along +z rather than raising, since
     the grasp itself exists.
     """
-    from topo_drake.errors import GeometryError
     from topo_drake.invariants import gauss_linking_many
 
     stack = np.stack(curves)
     try:
         g = gauss_linking_many(stack, loop_vertices, closed_a=closed, closed_b=True)
     except GeometryError:
-        g = gauss_linking_many(stack + np.array([0.0, 0.0, 1e-6]), loop_vertices, closed_a=closed,
-                               closed_b=True)
+        moved = stack + np.array([0.0, 0.0, 1e-6])
+        g = gauss_linking_many(moved, loop_vertices, closed_a=closed, closed_b=True)
     return np.round(g) + 0.0 if closed else g
 
 
 def segment_seed(seed: int, k: int, i: int) -> int:
     """The planner's seed for segment i of loop k (deterministic, independent of workers)."""
     return int((seed * 1_000_003 + k * 10_007 + i) % (2**31 - 1))
-
-
-def _approach(system, target, surface, approach: str, q0, seed: int, hyp: GraspHypothesis):
-    """Where the controller starts (q (nq,)), or None with ``hyp.reason`` set (start rejected)."""
-    from topo_drake.planning import rrt_approach, straight_line_obstruction  # pydrake, OMPL: heavy
-
-    x_start = system.scene.pose_u_from(q0)[0].translation()
-    blocked = straight_line_obstruction(surface, x_start, target.M)
-    hyp.straight_line_accepted = blocked is None
-    if approach == "rrt":
-        plan = rrt_approach(system, target, surface, seed=seed, **system.planner_options)
-        hyp.approach_path = plan.path_poses
-        hyp.planning_seconds = float(plan.planning_seconds)
-        hyp.start_kind = plan.start_kind
-        if not plan.ok:
-            hyp.reason = f"no approach path: {plan.reason}"
-            return None
-        hyp.start_pose = list(plan.path_poses[0])
-        return plan.goal_q
-    if blocked is not None:
-        hyp.reason = f"straight line to M_i blocked {blocked:.3f} m from M_i"
-        return None
-    sd0 = system.signed_distance(q0, 0.0)
-    if len(sd0.distances) and sd0.min_distance < 0:
-        hyp.reason = "start pose in collision"
-        return None
-    return q0
 
 
 def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approach: str,
@@ -219,7 +188,7 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
                           start_pose=pose_to_list(system.scene.pose_u_from(q0)[0]),
                           target={"M": target.M.tolist(), "T": target.T.tolist(), "V1": target.V1.tolist(),
                                   "V2": target.V2.tolist()})
-    q_control = _approach(system, target, surface, approach, q0, segment_seed(seed, k, i), hyp)
+    q_control = approach_start(system, target, surface, approach, q0, segment_seed(seed, k, i), hyp)
     if q_control is None:
         hyp.seconds = time.perf_counter() - t0
         return hyp
@@ -229,14 +198,14 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
     system.set_q(grasp.q)
     curves = system.scene.control_curves()
     gli = linking_scores(curves, loop_vertices, system.hand.closed_curves)
-    sd = system.signed_distance(grasp.q, 0.05)
+    sd = system.signed_distance(grasp.q, REPORT_DISTANCE)
     hyp.accepted = True
     hyp.pose = pose_to_list(pose)
     hyp.u = [float(x) for x in u]
     hyp.control_curves = [c.tolist() for c in curves]
     hyp.gauss_linking = [float(g) for g in gli]
     hyp.max_gauss_linking = float(np.max(gli))
-    hyp.min_distance = float(min(sd.min_distance, 0.05))
+    hyp.min_distance = float(min(sd.min_distance, REPORT_DISTANCE))
     hyp.iterations = run.iterations
     hyp.stop = run.reason
     hyp.windings = [float(w) for w in (run.windings[-1] if len(run.windings) else w0)]
@@ -306,7 +275,7 @@ class SegmentWork:
     seconds: float
 
 
-def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: str = APPROACHES[0],
+def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: str = APPROACHES.default,
                      seed: int = 0, max_segment_length: float = MAX_SEGMENT_LENGTH,
                      scenario: str = "barrett", decomposition=None) -> SegmentWork:
     """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``
@@ -332,7 +301,7 @@ def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: st
 
 
 def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str | None = None,
-                              approach: str = APPROACHES[0], controller: str = "diffik",
+                              approach: str = APPROACHES.default, controller: str = CONTROLLERS.default,
                               epsilon="auto", seed: int = 0, params=None, workers: int | None = None,
                               progress: bool = False, loops: list[int] | None = None,
                               max_segment_length: float = MAX_SEGMENT_LENGTH, stop_rule=None,
@@ -342,13 +311,14 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
 
     Args:
         points: (N, 3) object points (m).
-        loops_result: a ``LoopsResult`` (default: ``find_loops(points, epsilon, seed=seed)``).
+        loops_result: a ``LoopsResult`` (default: ``find_loops(points, epsilon, seed=seed)`` with
+            the hand's ``min_loop_diameter``).
         mesh: the object's surface for collisions (trimesh); default: the filtered Delaunay
             boundary surface at the chosen edge limit (the paper uses the original mesh when
             there is one, so pass it).
-        hand: hand name (default: the scenario's).
-        approach: "rrt" (OMPL, default) or "straight" (the paper's test).
-        controller: "diffik" or "jt". seed: also seeds each segment's planner.
+        hand: hand name (default: the scenario's). approach: a name of ``APPROACHES``: "rrt"
+            (OMPL, default) or "straight" (the paper's test). controller: a name of
+            ``control.CONTROLLERS`` ("diffik" or "jt"). seed: also seeds each segment's planner.
         params: ControllerParams. stop_rule: control.diagram.StopRule.
         workers: processes (default: available cores).
         progress: show a tqdm progress bar on stderr. loops: restrict to these loop indices.
@@ -369,7 +339,6 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     Raises:
         NoLoopsError: no graspable loop.
     """
-    from topo_drake.hands import get_hand
     from topo_drake.scenario import load_scenario, scenario_for
     from topo_drake.topology import find_loops
 
@@ -377,10 +346,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     hand = hand if hand is not None else scenario.hand
     used = replace(scenario, hand=hand, controller=params if params is not None else scenario.controller,
                    stop_rule=stop_rule if stop_rule is not None else scenario.stop_rule)
-    if approach not in APPROACHES:
-        raise ParameterError(f"unknown approach {approach!r}; choose one of: {', '.join(APPROACHES)}")
-    if controller not in CONTROLLER_NAMES:
-        raise ParameterError(f"unknown controller {controller!r}; choose one of: {', '.join(CONTROLLER_NAMES)}")
+    APPROACHES.check(approach)
+    CONTROLLERS.check(controller)
     t_all = time.perf_counter()
     points = np.asarray(points, dtype=np.float64)
     if loops_result is None:
@@ -396,8 +363,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
                             decomposition=decomposition)
     items = work.items
     n_workers = 1 if meshcat else max(1, min(workers or default_workers(), len(items)))
-    init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface, work.loop_vertices,
-            stop_rule, meshcat, verbose, scenario, verify)
+    init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface,
+            work.loop_vertices, stop_rule, meshcat, verbose, scenario, verify)
     t0 = time.perf_counter()
     results = list(_map(items, init, n_workers, progress, meshcat))
     t_control = time.perf_counter() - t0
@@ -405,8 +372,8 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     return GraspResult(
         loops=loops_result, hypotheses=[h for h in results if h.accepted],
         rejected=[h for h in results if not h.accepted], approach=approach, controller=controller,
-        hand=hand, seconds={"setup": work.seconds, "hypotheses": t_control, "total": time.perf_counter() - t_all,
-                            "workers": n_workers}, scenario=used.to_dict())
+        hand=hand, seconds={"setup": work.seconds, "hypotheses": t_control,
+                            "total": time.perf_counter() - t_all, "workers": n_workers}, scenario=used.to_dict())
 
 
 def _map(items, init, n_workers: int, progress: bool, meshcat: bool):

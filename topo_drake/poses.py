@@ -28,7 +28,8 @@ def as_pose(pose) -> RigidTransform:
         return RigidTransform(RotationMatrix(R), a[:3, 3])
     if a.shape != (7,):
         raise ParameterError(
-            f"pose must be a RigidTransform, a (4,4) matrix or [x, y, z, qw, qx, qy, qz]; got shape {a.shape}")
+            f"pose must be a RigidTransform, a (4,4) matrix or [x, y, z, qw, qx, qy, qz]; got shape {a.shape}"
+        )
     if not np.all(np.isfinite(a)):
         raise ParameterError("pose contains non-finite values")
     n = np.linalg.norm(a[3:])
@@ -98,6 +99,6 @@ def with_floating_pose(q, start: int, x, quat) -> np.ndarray:
     ``start`` set to the normalised quaternion quat (4,) and the position x (3,) (m)."""
     q = np.array(q, dtype=np.float64)
     quat = np.asarray(quat, float)
-    q[start:start + 4] = quat / np.linalg.norm(quat)
-    q[start + 4:start + 7] = x
+    q[start : start + 4] = quat / np.linalg.norm(quat)
+    q[start + 4 : start + 7] = x
     return q

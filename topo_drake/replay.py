@@ -25,8 +25,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Sphere, StartMeshcat
+from pydrake.math import RigidTransform
+from pydrake.perception import PointCloud
+from pydrake.systems.framework import DiagramBuilder
 
-from topo_drake.errors import ParameterError
+from topo_drake.autograsp import auto_grasp
+from topo_drake.collision import convex_decomposition
+from topo_drake.control.diagram import GraspDiagram
+from topo_drake.control.task_map import SegmentTarget
+from topo_drake.errors import NoLoopsError, ParameterError
+from topo_drake.planning import initial_configuration
+from topo_drake.poses import as_pose, interpolate_poses, pose_to_list, with_floating_pose
+from topo_drake.report import atomic_path, check_writable
+from topo_drake.scene import HandScene
 
 log = logging.getLogger(__name__)
 
@@ -57,9 +69,14 @@ class GraspTrajectory:
         return len(self.q)
 
     def to_dict(self) -> dict:
-        return {"q": self.q.tolist(), "phases": list(self.phases), "deviation": float(self.deviation),
-                "loop": None if self.loop is None else self.loop.tolist(),
-                "target_M": None if self.target_M is None else self.target_M.tolist(), "notes": self.notes}
+        return {
+            "q": self.q.tolist(),
+            "phases": list(self.phases),
+            "deviation": float(self.deviation),
+            "loop": None if self.loop is None else self.loop.tolist(),
+            "target_M": None if self.target_M is None else self.target_M.tolist(),
+            "notes": self.notes,
+        }
 
 
 def _field(h, name, default=None):
@@ -85,8 +102,6 @@ def _subsample(frames: list, n: int) -> list:
 def autograsp_frames(scene, q_before, q_after, closing, n: int = AUTOGRASP_FRAMES) -> list[np.ndarray]:
     """The auto-grasp as frames: the palm moving along its approach axis from q_before's pose
     to q_after's, then each closing coordinate k in ``closing`` turning to its final value."""
-    from pydrake.math import RigidTransform
-
     X0, u0 = scene.pose_u_from(q_before)
     X1, u1 = scene.pose_u_from(q_after)
     frames = []
@@ -106,8 +121,6 @@ def autograsp_frames(scene, q_before, q_after, closing, n: int = AUTOGRASP_FRAME
 
 
 def _approach_frames(scene, path_poses, u, n: int) -> list[np.ndarray]:
-    from topo_drake.poses import interpolate_poses
-
     poses = [np.asarray(p, dtype=np.float64) for p in path_poses]
     if len(poses) == 1:
         return [scene.q_from(poses[0], u)]
@@ -126,9 +139,6 @@ def _start_configuration(system, target, start_pose) -> np.ndarray:
     """The start q (nq,) exactly as Procedure 1 computes it (``planning.initial_configuration``),
     when it is the recorded start pose; else the recorded pose with the open hand. (The
     controller run is sensitive to the last bit of q0, so the replay rebuilds it the same way.)"""
-    from topo_drake.planning import initial_configuration
-    from topo_drake.poses import as_pose, pose_to_list
-
     q0, _ = initial_configuration(system, target)
     if np.allclose(pose_to_list(system.scene.pose_u_from(q0)[0]), start_pose, atol=1e-9):
         return q0
@@ -139,32 +149,28 @@ def _pose_q_candidates(scene, pose, u) -> list[np.ndarray]:
     """Plant positions (nq,) at pose [x, y, z, qw, qx, qy, qz] with the quaternion normalised
     as the planner does, with both signs (the recorded pose has qw >= 0, the planner's q may not)."""
     pose = np.asarray(pose, dtype=np.float64)
-    out = []
-    for sign in (1.0, -1.0):
-        q = scene.q_from(pose, u)
-        quat = sign * pose[3:]
-        i = scene.palm.floating_positions_start()
-        q[i:i + 4] = quat / np.linalg.norm(quat)
-        q[i + 4:i + 7] = pose[:3]
-        out.append(q)
-    return out
+    i = scene.palm.floating_positions_start()
+    return [with_floating_pose(scene.q_from(pose, u), i, pose[:3], sign * pose[3:]) for sign in (1.0, -1.0)]
 
 
 def _deviation(scene, q, pose, u) -> float:
     """max |difference| (m / rad) between q's palm pose and u and the recorded ones (nan if none)."""
-    from topo_drake.poses import as_pose
-
     if not pose or not u:
         return float("nan")
     X, uu = scene.pose_u_from(q)
     Xh = as_pose(pose)
-    return float(max(np.abs(X.translation() - Xh.translation()).max(),
-                     abs((X.rotation().inverse() @ Xh.rotation()).ToAngleAxis().angle()),
-                     np.abs(np.asarray(uu) - np.asarray(u)).max()))
+    return float(
+        max(
+            np.abs(X.translation() - Xh.translation()).max(),
+            abs((X.rotation().inverse() @ Xh.rotation()).ToAngleAxis().angle()),
+            np.abs(np.asarray(uu) - np.asarray(u)).max(),
+        )
+    )
 
 
-def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None,
-                     max_control_frames: int = MAX_CONTROL_FRAMES) -> GraspTrajectory:
+def grasp_trajectory(
+    system, hypothesis, loop_vertices=None, stop_rule=None, max_control_frames: int = MAX_CONTROL_FRAMES
+) -> GraspTrajectory:
     """Re-create the trajectory of one accepted hypothesis on ``system`` (a GraspDiagram).
 
     Args:
@@ -174,12 +180,10 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None,
         loop_vertices: (s,3) loop (m), drawn in the replay.
         stop_rule: the StopRule the hypothesis was generated with (default: the diagram's).
     """
-    from topo_drake.autograsp import auto_grasp
-    from topo_drake.control.task_map import SegmentTarget
-
     if not _field(hypothesis, "accepted", False):
-        raise ParameterError("this start pose was rejected: there is no grasp to replay "
-                             f"({_field(hypothesis, 'reason', '')})")
+        raise ParameterError(
+            f"this start pose was rejected: there is no grasp to replay ({_field(hypothesis, 'reason', '')})"
+        )
     tgt = _field(hypothesis, "target")
     if not tgt or not _field(hypothesis, "start_pose"):
         raise ParameterError("the hypothesis has no target segment or start pose to replay")
@@ -238,8 +242,6 @@ _MESHCAT = {}
 
 def _meshcat():
     """One Meshcat server per process (localhost, works offline), cleared for each replay."""
-    from pydrake.geometry import StartMeshcat
-
     if "m" not in _MESHCAT:
         _MESHCAT["m"] = StartMeshcat()
     m = _MESHCAT["m"]
@@ -268,8 +270,16 @@ def camera_pose(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return target + CAMERA_DISTANCE * radius * direction, target
 
 
-def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = "barrett", decomposition=None,
-                       points=None, fps: float = FPS, meshcat=None) -> str:
+def render_replay_html(
+    object_mesh,
+    trajectory: GraspTrajectory,
+    *,
+    hand: str = "barrett",
+    decomposition=None,
+    points=None,
+    fps: float = FPS,
+    meshcat=None,
+) -> str:
     """The HTML text of a Meshcat recording of ``trajectory`` (see module doc).
 
     Args:
@@ -277,12 +287,6 @@ def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = 
         decomposition: the object's ConvexDecomposition (skips V-HACD).
         meshcat: a pydrake Meshcat (default: this process's, started on first use).
     """
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Sphere
-    from pydrake.math import RigidTransform
-    from pydrake.systems.framework import DiagramBuilder
-
-    from topo_drake.scene import HandScene
-
     if len(trajectory) == 0:
         raise ParameterError("the trajectory has no frames to replay")
     m = meshcat if meshcat is not None else _meshcat()
@@ -303,8 +307,6 @@ def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = 
     camera, target = camera_pose(np.asarray(object_mesh.vertices, dtype=np.float64))
     m.SetCameraPose(camera, target)
     if points is not None:
-        from pydrake.perception import PointCloud
-
         pts = np.asarray(points, dtype=np.float64)
         cloud = PointCloud(len(pts))
         cloud.mutable_xyzs()[:] = pts.T
@@ -330,9 +332,22 @@ def render_replay_html(object_mesh, trajectory: GraspTrajectory, *, hand: str = 
     return m.StaticHtml()
 
 
-def write_grasp_replay(object_mesh, hypothesis_or_trajectory, path, *, loop_vertices=None, points=None,
-                       hand: str = "barrett", controller: str = "diffik", params=None, decomposition=None,
-                       stop_rule=None, system=None, meshcat=None, fps: float = FPS) -> Path:
+def write_grasp_replay(
+    object_mesh,
+    hypothesis_or_trajectory,
+    path,
+    *,
+    loop_vertices=None,
+    points=None,
+    hand: str = "barrett",
+    controller: str = "diffik",
+    params=None,
+    decomposition=None,
+    stop_rule=None,
+    system=None,
+    meshcat=None,
+    fps: float = FPS,
+) -> Path:
     """Write a self-contained HTML replay of one grasp to ``path`` (atomically).
 
     Args:
@@ -347,8 +362,6 @@ def write_grasp_replay(object_mesh, hypothesis_or_trajectory, path, *, loop_vert
     Returns:
         path. Raises ParameterError for a rejected hypothesis or an unwritable path.
     """
-    from topo_drake.report import atomic_path, check_writable
-
     path = check_writable(path, "HTML replay")
     if isinstance(hypothesis_or_trajectory, GraspTrajectory):
         trajectory = hypothesis_or_trajectory
@@ -356,16 +369,21 @@ def write_grasp_replay(object_mesh, hypothesis_or_trajectory, path, *, loop_vert
             trajectory.loop = np.asarray(loop_vertices, dtype=np.float64)
     else:
         if system is None:
-            from topo_drake.collision import convex_decomposition
-            from topo_drake.control.diagram import GraspDiagram
-
             decomposition = decomposition or convex_decomposition(object_mesh)
-            system = GraspDiagram(object_mesh, hand=hand, controller=controller, params=params,
-                                  decomposition=decomposition)
+            system = GraspDiagram(
+                object_mesh, hand=hand, controller=controller, params=params, decomposition=decomposition
+            )
         decomposition = decomposition or system.scene.decomposition
         trajectory = grasp_trajectory(system, hypothesis_or_trajectory, loop_vertices, stop_rule)
-    html = render_replay_html(object_mesh, trajectory, hand=hand, decomposition=decomposition, points=points,
-                              fps=fps, meshcat=meshcat)
+    html = render_replay_html(
+        object_mesh,
+        trajectory,
+        hand=hand,
+        decomposition=decomposition,
+        points=points,
+        fps=fps,
+        meshcat=meshcat,
+    )
     with atomic_path(path) as tmp:
         tmp.write_text(html)
     return path
@@ -373,11 +391,17 @@ def write_grasp_replay(object_mesh, hypothesis_or_trajectory, path, *, loop_vert
 
 def replay_best_hypothesis(result, object_mesh, path, points=None, **kwargs) -> Path:
     """The replay of the hypothesis with the largest max GLI of a ``GraspResult``."""
-    from topo_drake.errors import NoLoopsError
-
     if not result.hypotheses:
         raise NoLoopsError("no accepted grasp hypothesis to replay")
     best = max(result.hypotheses, key=lambda h: h.max_gauss_linking)
     loop = result.loops.loops[best.loop].vertices
-    return write_grasp_replay(object_mesh, best, path, loop_vertices=loop, points=points, hand=result.hand,
-                              controller=result.controller, **kwargs)
+    return write_grasp_replay(
+        object_mesh,
+        best,
+        path,
+        loop_vertices=loop,
+        points=points,
+        hand=result.hand,
+        controller=result.controller,
+        **kwargs,
+    )

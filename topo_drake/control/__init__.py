@@ -5,5 +5,13 @@
 - ``diagram``: the composed diagram (controller -> MultibodyPositionToGeometryPose ->
   SceneGraph -> task map -> controller), built once and run by a Drake Simulator.
 
-Importing this package loads pydrake.
+Importing a submodule loads pydrake; this package itself only names the controllers
+(``CONTROLLERS``, resolved on first use), so that the command line lists them cheaply.
 """
+
+from topo_drake.registry import Registry
+
+#: Controller classes ``cls(scene, params)`` by name (the first is the default).
+CONTROLLERS = Registry("controller")
+CONTROLLERS.register("diffik", "topo_drake.control.controllers:DiffIKController")
+CONTROLLERS.register("jt", "topo_drake.control.controllers:JacobianTransposeController")

@@ -35,6 +35,7 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.systems.framework import LeafSystem
 from scipy.optimize import nnls
 
+from topo_drake.control import CONTROLLERS
 from topo_drake.errors import ParameterError
 
 
@@ -271,11 +272,6 @@ class DiffIKController(TopologyController):
         return dp, result.status == DifferentialInverseKinematicsStatus.kSolutionFound
 
 
-CONTROLLERS = {"diffik": DiffIKController, "jt": JacobianTransposeController}
-
-
 def make_controller(name: str, scene, params: ControllerParams | None = None) -> TopologyController:
-    """The controller registered under ``name`` ("diffik" or "jt")."""
-    if name not in CONTROLLERS:
-        raise ParameterError(f"unknown controller {name!r}; choose one of: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[name](scene, params)
+    """The controller registered under ``name`` in ``topo_drake.control.CONTROLLERS``."""
+    return CONTROLLERS.get(name)(scene, params)

@@ -5,6 +5,8 @@
 No Drake import here: the plant is built by `topo_drake.scene`.
 """
 
-from topo_drake.hands.base import Hand, get_hand, hand_names, register_hand  # noqa: F401
-from topo_drake.hands import barrett  # noqa: F401,E402  (registers "barrett")
-from topo_drake.hands import wsg  # noqa: F401,E402  (registers "wsg")
+from topo_drake.hands import (
+    barrett,  # noqa: F401,E402  (registers "barrett")
+    wsg,  # noqa: F401,E402  (registers "wsg")
+)
+from topo_drake.hands.base import HANDS, Hand, get_hand, hand_names, register_hand  # noqa: F401

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from topo_drake.errors import InputError, ParameterError
+from topo_drake.registry import Registry
 
 MODELS_DIR = Path(str(resources.files("topo_drake") / "models"))
 
@@ -78,6 +79,16 @@ class Hand:
             (default, the paper's: from outside the loop towards its centre, the fingers
             spread across the loop's plane) or "V2" (along the loop plane's normal, the fingers
             spread along V1: one finger passes through the hole beside the bar).
+        start_distance: palm centre to M_i (m) at the start pose, and the radius of the sphere
+            of other starts of the approach planner (default 0.5, the paper's).
+        pregrasp_standoffs: palm centre to M_i (m) along the approach axis of the approach
+            planner's pre-grasp poses, in preference order (keyword-only, no default).
+        closing_step: auto-grasp's coarse step of a closing coordinate, in that coordinate's
+            unit (rad or m; keyword-only, no default); bisection refines it.
+        grasp_travel: auto-grasp's farthest move along the approach axis to contact (m,
+            default 0.1).
+        max_loop_diameter: the largest inner diameter (m) of a loop at the hand's scale (its
+            widest span); larger loops are not holes this hand grasps (default inf).
 
     Raises ParameterError for closing_u indices outside [0, nu) or a zero/non-finite normal
     (which is otherwise normalised).
@@ -111,36 +122,73 @@ class Hand:
     closed_curves: bool = False
     centre_on_bar: bool = False
     start_axis: str = "V1"
+    start_distance: float = 0.5
+    pregrasp_standoffs: tuple[float, ...] = field(kw_only=True)
+    closing_step: float = field(kw_only=True)
+    grasp_travel: float = 0.1
+    max_loop_diameter: float = math.inf
 
     def __post_init__(self):
         nu = len(self.actuated_names)
         closing = tuple(range(nu)) if self.closing_u is None else tuple(int(k) for k in self.closing_u)
         if not closing or any(k < 0 or k >= nu for k in closing) or len(set(closing)) != len(closing):
-            raise ParameterError(f"hand '{self.name}': closing_u must be distinct indices into u "
-                                 f"(0..{nu - 1}), got {self.closing_u}")
+            raise ParameterError(
+                f"hand '{self.name}': closing_u must be distinct indices into u "
+                f"(0..{nu - 1}), got {self.closing_u}"
+            )
         n = np.asarray(self.closing_plane_normal_P, dtype=np.float64).reshape(-1)
         norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
         if not (math.isfinite(norm) and norm > 1e-9):
-            raise ParameterError(f"hand '{self.name}': closing_plane_normal_P must be a non-zero finite (3,) vector")
+            raise ParameterError(
+                f"hand '{self.name}': closing_plane_normal_P must be a non-zero finite (3,) vector"
+            )
         signs = (1.0,) * len(closing) if self.closing_signs is None else tuple(map(float, self.closing_signs))
         if len(signs) != len(closing) or any(x not in (1.0, -1.0) for x in signs):
-            raise ParameterError(f"hand '{self.name}': closing_signs must hold +1 or -1 for each of the "
-                                 f"{len(closing)} closing coordinates, got {self.closing_signs}")
+            raise ParameterError(
+                f"hand '{self.name}': closing_signs must hold +1 or -1 for each of the "
+                f"{len(closing)} closing coordinates, got {self.closing_signs}"
+            )
         units = ("rad",) * nu if self.u_units is None else tuple(self.u_units)
         if len(units) != nu or any(x not in ("rad", "m") for x in units):
-            raise ParameterError(f"hand '{self.name}': u_units must be 'rad' or 'm' for each of the {nu} "
-                                 f"coordinates of u, got {self.u_units}")
+            raise ParameterError(
+                f"hand '{self.name}': u_units must be 'rad' or 'm' for each of the {nu} "
+                f"coordinates of u, got {self.u_units}"
+            )
         if not (math.isfinite(self.min_loop_diameter) and self.min_loop_diameter >= 0):
-            raise ParameterError(f"hand '{self.name}': min_loop_diameter must be >= 0 metres, "
-                                 f"got {self.min_loop_diameter}")
+            raise ParameterError(
+                f"hand '{self.name}': min_loop_diameter must be >= 0 metres, got {self.min_loop_diameter}"
+            )
+        for key in ("start_distance", "closing_step", "grasp_travel"):
+            value = float(getattr(self, key))
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(f"hand '{self.name}': {key} must be a positive number, got {value}")
+        if not self.max_loop_diameter > self.min_loop_diameter:
+            raise ParameterError(
+                f"hand '{self.name}': max_loop_diameter must exceed min_loop_diameter, "
+                f"got {self.max_loop_diameter}"
+            )
+        if not self.pregrasp_standoffs or not all(
+            math.isfinite(d) and d > 0 for d in self.pregrasp_standoffs
+        ):
+            raise ParameterError(
+                f"hand '{self.name}': pregrasp_standoffs must be positive distances, "
+                f"got {self.pregrasp_standoffs}"
+            )
         if self.start_axis not in ("V1", "V2"):
-            raise ParameterError(f"hand '{self.name}': start_axis must be 'V1' or 'V2', "
-                                 f"got {self.start_axis!r}")
+            raise ParameterError(
+                f"hand '{self.name}': start_axis must be 'V1' or 'V2', got {self.start_axis!r}"
+            )
         object.__setattr__(self, "closing_u", closing)  # frozen: fill in the defaults once
         object.__setattr__(self, "closing_plane_normal_P", n / norm)
         object.__setattr__(self, "closing_signs", signs)
         object.__setattr__(self, "u_units", units)
         object.__setattr__(self, "scenario", self.name if self.scenario is None else str(self.scenario))
+
+    def closed_limit(self, k: int) -> float:
+        """The limit of u[k] towards which closing coordinate k closes the hand (u_upper[k] for a
+        ``closing_signs`` entry +1, u_lower[k] for -1)."""
+        sign = self.closing_signs[self.closing_u.index(k)]
+        return float(self.u_upper[k] if sign > 0 else self.u_lower[k])
 
     @property
     def nu(self) -> int:
@@ -193,29 +241,28 @@ class Hand:
             "closed_curves": self.closed_curves,
             "centre_on_bar": self.centre_on_bar,
             "start_axis": self.start_axis,
+            "start_distance": self.start_distance,
+            "pregrasp_standoffs": list(self.pregrasp_standoffs),
+            "max_loop_diameter": self.max_loop_diameter,
         }
 
 
-_REGISTRY: dict[str, callable] = {}
+#: Hand factories (zero-argument callables returning a `Hand`) by name.
+HANDS = Registry("hand", InputError, "available")
 
 
 def register_hand(name: str):
     """Decorator registering a zero-argument factory returning a `Hand` under `name`."""
-    def deco(factory):
-        _REGISTRY[name] = factory
-        return factory
-    return deco
+    return HANDS.register(name)
 
 
 def hand_names() -> list[str]:
-    """Names of the registered hands."""
-    return sorted(_REGISTRY)
+    """Names of the registered hands, in registration order."""
+    return list(HANDS.names())
 
 
 def get_hand(name: str | Hand) -> Hand:
     """The `Hand` registered under `name` (a `Hand` is returned unchanged); InputError if unknown."""
     if isinstance(name, Hand):
         return name
-    if not isinstance(name, str) or name not in _REGISTRY:
-        raise InputError(f"unknown hand {name!r}; available: {', '.join(hand_names())}")
-    return _REGISTRY[name]()
+    return HANDS.get(name)()

@@ -62,6 +62,12 @@ OPENING_SPEED = 0.42
 #: of the hole's free width (the real YCB mug's handle gives 15-20 mm, its hole is 22 mm).
 MIN_LOOP_DIAMETER = FINGER_THICKNESS / 2 + PAD_INSET
 
+#: Pre-grasp stand-offs (m), palm face to M_i, in preference order: the fingers reach 82 mm
+#: past the palm face, so their tips stop 4-12 cm short of M_i.
+PREGRASP_STANDOFFS = (0.15, 0.12, 0.18, 0.20)
+#: Auto-grasp's coarse step of the opening (m).
+CLOSING_STEP = 0.002
+
 JOINTS = ("left_finger_sliding_joint", "right_finger_sliding_joint")
 
 #: The control-curve vertices: (frame name, parent frame in the model, position in it (m)).
@@ -107,4 +113,6 @@ def wsg_hand() -> Hand:
         closed_curves=True,
         centre_on_bar=True,
         start_axis="V2",
+        pregrasp_standoffs=PREGRASP_STANDOFFS,
+        closing_step=CLOSING_STEP,
     )

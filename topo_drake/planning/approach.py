@@ -3,8 +3,8 @@
 Beyond the paper, which asks for "a planning framework such as rapidly exploring random
 trees" in its conclusion: ``rrt_approach`` plans the open hand (a rigid body in its pre-shape)
 in SE(3) with OMPL from the heuristic start, or other starts on the 50 cm sphere around M_i,
-to a pre-grasp pose facing the segment 12-20 cm from M_i (the goal region
-``start.pregrasp_poses``); the grasp controller then starts at the path's end. Validity is
+to a pre-grasp pose facing the segment (12-20 cm from M_i for the Barrett hand, the goal
+region ``start.pregrasp_poses``); the grasp controller then starts at the path's end. Validity is
 Drake's signed distance with a clearance margin (``HandClearance``), motions are checked at
 5 mm / 2 degrees or finer with clearance-certified skipping (``HandClearance.motion_free``),
 OMPL's generator is seeded from the seed (same seed, same path), and each query has a time
@@ -19,9 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from topo_drake.constants import PLANNING_CLEARANCE
 from topo_drake.errors import ParameterError
 from topo_drake.planning import ompl_solver
-from topo_drake.planning.clearance import DEFAULT_CLEARANCE, DEFAULT_RESOLUTION, HandClearance, checker_for
+from topo_drake.planning.clearance import DEFAULT_RESOLUTION, HandClearance, checker_for
+from topo_drake.planning.ompl_solver import PLANNERS
 from topo_drake.planning.start import (
     goal_start_poses,
     initial_configuration,
@@ -31,7 +33,6 @@ from topo_drake.planning.start import (
 from topo_drake.planning.straight_line import straight_line_obstruction
 from topo_drake.poses import pose_arrays
 
-PLANNERS = ("rrtconnect", "rrt", "rrtstar")
 DEFAULT_TIME_BUDGET = 2.0  # s per approach query
 MAX_GOALS = 8  # collision-free pre-grasp poses handed to the planner (in preference order)
 MAX_SPHERE_STARTS = 6  # collision-free sphere starts handed to the planner
@@ -52,7 +53,7 @@ class ApproachResult:
     waypoints joined by linear translation + slerp rotation of the palm (``interpolate_poses``);
     path_poses: the same waypoints as palm poses [x, y, z, qw, qx, qy, qz] (m);
     planning_seconds: wall time of the query; start_kind: "heuristic" (the paper's start) or
-    "sphere" (another start on the START_DISTANCE sphere around M_i); method: "direct" (the
+    "sphere" (another start on the start sphere around M_i, ``Hand.start_distance``); method: "direct" (the
     straight motion was free) or the OMPL planner name; straight_line_blocked: the paper's
     straight-line test at the heuristic start (None = free, else the hit's distance from M_i, m);
     checks: poses near the object evaluated (Drake signed-distance queries or their cache hits;
@@ -75,18 +76,25 @@ class ApproachResult:
     def to_dict(self) -> dict:
         """JSON-ready copy (arrays as lists)."""
         tolist = lambda a: None if a is None else [float(x) for x in a]  # noqa: E731
-        return {"ok": self.ok, "reason": self.reason, "start_q": tolist(self.start_q),
-                "goal_q": tolist(self.goal_q), "path": [tolist(q) for q in self.path],
-                "path_poses": [list(map(float, p)) for p in self.path_poses],
-                "planning_seconds": float(self.planning_seconds), "start_kind": self.start_kind,
-                "method": self.method, "straight_line_blocked": self.straight_line_blocked,
-                "checks": int(self.checks), "path_length": float(self.path_length)}
+        return {
+            "ok": self.ok,
+            "reason": self.reason,
+            "start_q": tolist(self.start_q),
+            "goal_q": tolist(self.goal_q),
+            "path": [tolist(q) for q in self.path],
+            "path_poses": [list(map(float, p)) for p in self.path_poses],
+            "planning_seconds": float(self.planning_seconds),
+            "start_kind": self.start_kind,
+            "method": self.method,
+            "straight_line_blocked": self.straight_line_blocked,
+            "checks": int(self.checks),
+            "path_length": float(self.path_length),
+        }
 
 
 def check_planner_parameters(planner: str, time_budget: float, clearance: float, resolution) -> None:
     """Raise ParameterError for an unknown planner or a non-positive budget / resolution."""
-    if planner not in PLANNERS:
-        raise ParameterError(f"unknown planner {planner!r}; choose one of: {', '.join(PLANNERS)}")
+    PLANNERS.check(planner)
     if not (np.isfinite(time_budget) and time_budget > 0):
         raise ParameterError(f"planning time budget must be a positive number of seconds, got {time_budget}")
     if not (np.isfinite(clearance) and clearance >= 0):
@@ -126,10 +134,23 @@ def _as_pose_list(poses) -> list:
     return out
 
 
-def plan_approach(system, start, goal, *, planner: str = "rrtconnect", time_budget: float = DEFAULT_TIME_BUDGET,
-                  clearance: float = DEFAULT_CLEARANCE, resolution=DEFAULT_RESOLUTION, seed: int = 0,
-                  u=None, bounds=None, simplify: bool = True, checker: HandClearance | None = None,
-                  start_kind: str = "heuristic", max_checks: int | None = None) -> ApproachResult:
+def plan_approach(
+    system,
+    start,
+    goal,
+    *,
+    planner: str = PLANNERS.default,
+    time_budget: float = DEFAULT_TIME_BUDGET,
+    clearance: float = PLANNING_CLEARANCE,
+    resolution=DEFAULT_RESOLUTION,
+    seed: int = 0,
+    u=None,
+    bounds=None,
+    simplify: bool = True,
+    checker: HandClearance | None = None,
+    start_kind: str = "heuristic",
+    max_checks: int | None = None,
+) -> ApproachResult:
     """A collision-free SE(3) path of the open hand from a start pose to a pre-grasp pose.
 
     The straight motion of each start-goal pair is tried first ("direct"); otherwise OMPL
@@ -162,11 +183,18 @@ def plan_approach(system, start, goal, *, planner: str = "rrtconnect", time_budg
         path = list(path)
         length = float(sum(np.linalg.norm(b[0] - a[0]) for a, b in zip(path, path[1:])))
         return ApproachResult(
-            ok=ok, reason=reason, start_q=None if s is None else checker.q(*s),
-            goal_q=None if g is None else checker.q(*g), path=[checker.q(*p) for p in path],
+            ok=ok,
+            reason=reason,
+            start_q=None if s is None else checker.q(*s),
+            goal_q=None if g is None else checker.q(*g),
+            path=[checker.q(*p) for p in path],
             path_poses=[[*map(float, x), *map(float, q if q[0] >= 0 else -q)] for x, q in path],
-            planning_seconds=time.perf_counter() - t0, start_kind=start_kind, method=method,
-            checks=checker.evaluations - q_before, path_length=length)
+            planning_seconds=time.perf_counter() - t0,
+            start_kind=start_kind,
+            method=method,
+            checks=checker.evaluations - q_before,
+            path_length=length,
+        )
 
     starts = [s for s in starts if checker.valid(*s)]
     if not starts:
@@ -180,20 +208,31 @@ def plan_approach(system, start, goal, *, planner: str = "rrtconnect", time_budg
             if checker.motion_free(*s, *g):
                 return result(True, path=[s, g], method="direct", s=s, g=g)
             if time.perf_counter() > deadline:
-                return result(False, f"the straight motions used up the {time_budget:g} s budget", method="direct")
+                return result(
+                    False, f"the straight motions used up the {time_budget:g} s budget", method="direct"
+                )
     if max_checks is None:
         max_checks = int(CHECKS_PER_SECOND * time_budget)
-    path = ompl_solver.solve(checker, starts, goals, planner, deadline, checker.evaluations + max_checks, seed,
-                             bounds, simplify)
+    path = ompl_solver.solve(
+        checker, starts, goals, planner, deadline, checker.evaluations + max_checks, seed, bounds, simplify
+    )
     if path is None:
-        return result(False, f"{planner} found no path within {time_budget:g} s / {max_checks} checks",
-                      method=planner)
+        return result(
+            False, f"{planner} found no path within {time_budget:g} s / {max_checks} checks", method=planner
+        )
     return result(True, path=path, method=planner, s=path[0], g=path[-1])
 
 
-def rrt_approach(system, target, surface, seed: int, planner: str = "rrtconnect",
-                 time_budget: float = DEFAULT_TIME_BUDGET, clearance: float = DEFAULT_CLEARANCE,
-                 resolution=DEFAULT_RESOLUTION) -> ApproachResult:
+def rrt_approach(
+    system,
+    target,
+    surface,
+    seed: int,
+    planner: str = PLANNERS.default,
+    time_budget: float = DEFAULT_TIME_BUDGET,
+    clearance: float = PLANNING_CLEARANCE,
+    resolution=DEFAULT_RESOLUTION,
+) -> ApproachResult:
     """The approach of segment i: the paper's start, else other starts on the 50 cm sphere.
 
     1. The heuristic start (``start.initial_configuration``: 50 cm along -V_i1,
@@ -224,7 +263,9 @@ def rrt_approach(system, target, surface, seed: int, planner: str = "rrtconnect"
     R0 = X0.rotation().matrix()
     start = (np.asarray(X0.translation(), float), np.asarray(X0.rotation().ToQuaternion().wxyz(), float))
     blocked = straight_line_obstruction(surface, start[0], target.M) if surface is not None else None
-    goals = list(itertools.islice((g for g in pregrasp_poses(target, R0, hand) if checker.valid(*g)), MAX_GOALS))
+    goals = list(
+        itertools.islice((g for g in pregrasp_poses(target, R0, hand) if checker.valid(*g)), MAX_GOALS)
+    )
     kw = dict(planner=planner, clearance=clearance, resolution=resolution, checker=checker)
 
     def finish(res: ApproachResult) -> ApproachResult:
@@ -238,19 +279,41 @@ def rrt_approach(system, target, surface, seed: int, planner: str = "rrtconnect"
         return finish(res)
     first = None
     if checker.valid(*start):
-        first = plan_approach(system, [start], goals, time_budget=HEURISTIC_BUDGET_SHARE * time_budget,
-                              seed=seed, start_kind="heuristic", **kw)
+        first = plan_approach(
+            system,
+            [start],
+            goals,
+            time_budget=HEURISTIC_BUDGET_SHARE * time_budget,
+            seed=seed,
+            start_kind="heuristic",
+            **kw,
+        )
         if first.ok:
             return finish(first)
     remaining = time_budget - (time.perf_counter() - t0)
-    candidates = itertools.chain(goal_start_poses(target, goals, hand), sphere_start_poses(target, R0, hand, seed))
+    candidates = itertools.chain(
+        goal_start_poses(target, goals, hand), sphere_start_poses(target, R0, hand, seed)
+    )
     starts = list(itertools.islice((s for s in candidates if checker.valid(*s)), MAX_SPHERE_STARTS))
     if not starts or remaining <= 0:
         why = first.reason if first is not None else "start pose in collision"
-        return finish(ApproachResult(ok=False, reason=f"{why}; no collision-free start on the sphere"
-                                     if not starts else why, start_q=q0))
-    second = plan_approach(system, starts, goals, time_budget=remaining, seed=seed + 1, start_kind="sphere",
-                           max_checks=int(CHECKS_PER_SECOND * (1.0 - HEURISTIC_BUDGET_SHARE) * time_budget), **kw)
+        return finish(
+            ApproachResult(
+                ok=False,
+                reason=f"{why}; no collision-free start on the sphere" if not starts else why,
+                start_q=q0,
+            )
+        )
+    second = plan_approach(
+        system,
+        starts,
+        goals,
+        time_budget=remaining,
+        seed=seed + 1,
+        start_kind="sphere",
+        max_checks=int(CHECKS_PER_SECOND * (1.0 - HEURISTIC_BUDGET_SHARE) * time_budget),
+        **kw,
+    )
     if first is not None and not second.ok:
         second.reason = f"heuristic start: {first.reason}; sphere starts: {second.reason}"
     return finish(second)

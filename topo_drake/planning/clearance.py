@@ -12,9 +12,9 @@ import weakref
 
 import numpy as np
 
+from topo_drake.constants import PLANNING_CLEARANCE
 from topo_drake.poses import interpolate_poses, quaternion_angle, with_floating_pose
 
-DEFAULT_CLEARANCE = 0.005  # m, hand-object signed distance every checked state must keep
 DEFAULT_RESOLUTION = (0.005, float(np.deg2rad(2.0)))  # (m, rad) motion-checking resolution
 DISTANCE_CAP = 0.03  # m, signed-distance queries look this far (beyond: a lower bound)
 HAND_RADIUS_MARGIN = 0.003  # m, tessellation of the round hand primitives
@@ -54,7 +54,7 @@ class HandClearance:
         clearance: m. resolution: (m, rad).
     """
 
-    def __init__(self, system, u=None, clearance: float = DEFAULT_CLEARANCE, resolution=DEFAULT_RESOLUTION):
+    def __init__(self, system, u=None, clearance: float = PLANNING_CLEARANCE, resolution=DEFAULT_RESOLUTION):
         from pydrake.math import RigidTransform
 
         self.system = system
@@ -89,8 +89,11 @@ class HandClearance:
             self.scene.set_positions(q)
             qo = self.scene.query_object()
         obj = self._object_ids  # every pair with an object piece is hand-object (it is welded)
-        d = [pr.distance for pr in qo.ComputeSignedDistancePairwiseClosestPoints(self.cap)
-             if pr.id_A in obj or pr.id_B in obj]
+        d = [
+            pr.distance
+            for pr in qo.ComputeSignedDistancePairwiseClosestPoints(self.cap)
+            if pr.id_A in obj or pr.id_B in obj
+        ]
         return float(min(d)) if d else self.cap
 
     def distance(self, x, quat) -> float:

@@ -16,9 +16,16 @@ import time
 import numpy as np
 
 from topo_drake.poses import quaternion_angle
+from topo_drake.registry import Registry
 
 PLANNER_RANGE = 0.3  # m of hand displacement per tree extension (best of 0.08-1.0 on the chair)
 BOUNDS_PAD = 0.1  # m, added around the object box and the poses for the palm-position bounds
+
+#: OMPL geometric planners by the names the scenario and the API use (the first is the default).
+PLANNERS = Registry("planner")
+PLANNERS.register("rrtconnect", "ompl.geometric:RRTConnect")
+PLANNERS.register("rrt", "ompl.geometric:RRT")
+PLANNERS.register("rrtstar", "ompl.geometric:RRTstar")
 
 _OMPL_STATE = {"verbose": False, "used": False, "guard": False}
 
@@ -104,13 +111,6 @@ def _motion_validator_class():
     return _MOTION_VALIDATOR_CLASS
 
 
-def _ompl_planner_classes() -> dict:
-    """The OMPL geometric planners by the names the scenario and the API use."""
-    import ompl.geometric as og
-
-    return {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}
-
-
 def planning_bounds(checker, poses, pad: float = BOUNDS_PAD) -> tuple[np.ndarray, np.ndarray]:
     """Palm-position bounds (lo (3,), hi (3,)) m: the object box grown by the hand radius and
     all start/goal positions, padded by ``pad``."""
@@ -120,8 +120,9 @@ def planning_bounds(checker, poses, pad: float = BOUNDS_PAD) -> tuple[np.ndarray
     return lo, hi
 
 
-def solve(checker, starts, goals, planner: str, deadline: float, query_limit: int, seed: int, bounds,
-          simplify: bool):
+def solve(
+    checker, starts, goals, planner: str, deadline: float, query_limit: int, seed: int, bounds, simplify: bool
+):
     """Run the OMPL planner until a path, ``time.perf_counter() > deadline`` or
     ``checker.evaluations >= query_limit`` (cache hits count: the outcome does not depend on
     what earlier queries cached).
@@ -129,7 +130,7 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
     Args:
         checker: ``HandClearance`` (validity, motions, hand radius, object box).
         starts, goals: lists of (x (3,), quat wxyz (4,)); all starts are roots, the goals a goal set.
-        planner: "rrtconnect", "rrt" or "rrtstar". bounds: (lo (3,), hi (3,)) or None.
+        planner: a name of ``PLANNERS``. bounds: (lo (3,), hi (3,)) or None.
         simplify: shortcut the path (OMPL's PathSimplifier, bounded and deterministic).
 
     Returns:
@@ -170,16 +171,20 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
     pdef.setGoal(goal_set)
     if planner == "rrtstar":  # stop at the first path within 1.5x the straight distance
         objective = ob.PathLengthOptimizationObjective(si)
-        d0 = min(np.linalg.norm(s[0] - g[0]) + 2 * checker.radius * quaternion_angle(s[1], g[1]) / 2
-                 for s in starts for g in goals)
+        d0 = min(
+            np.linalg.norm(s[0] - g[0]) + 2 * checker.radius * quaternion_angle(s[1], g[1]) / 2
+            for s in starts
+            for g in goals
+        )
         objective.setCostThreshold(ob.Cost(1.5 * float(d0)))
         pdef.setOptimizationObjective(objective)
-    algo = _ompl_planner_classes()[planner](si)
+    algo = PLANNERS.get(planner)(si)
     algo.setRange(PLANNER_RANGE)
     algo.setProblemDefinition(pdef)
     algo.setup()
     stop = ob.PlannerTerminationCondition(
-        lambda: checker.evaluations >= query_limit or time.perf_counter() >= deadline)
+        lambda: checker.evaluations >= query_limit or time.perf_counter() >= deadline
+    )
     algo.solve(stop)
     if not pdef.hasExactSolution():
         return None

@@ -1,18 +1,18 @@
 """Where the hand starts and where it heads: the paper's start pose and the pre-grasp goals.
 
-Paper Sec. IV: for segment i the hand starts ``START_DISTANCE`` = 50 cm from M_i along the
-half-line through M_i defined by -V_i1, oriented towards M_i, with the fingers along the
-plane Pi_i so that the initial winding numbers are positive (``initial_configuration``).
+Paper Sec. IV: for segment i the hand starts ``Hand.start_distance`` (the paper's 50 cm) from
+M_i along the half-line through M_i defined by -V_i1, oriented towards M_i, with the fingers
+along the plane Pi_i so that the initial winding numbers are positive (``initial_configuration``).
 A hand whose ``start_axis`` is "V2" (a parallel gripper) starts along -V_i2 instead, so that
 its fingers spread along V_i1 and one of them passes through the hole.
 
-Hand frame convention (``topo_drake.hands``): the approach axis is the palm normal; the
-fingers close in planes whose normal (``Hand.closing_plane_normal_P``) is set along T_i, so
-that the fingers move in Pi_i.
+Hand frame convention (``topo_drake.hands``): the approach axis (``Hand.approach_axis_P``)
+is the palm normal; the fingers close in planes whose normal (``Hand.closing_plane_normal_P``)
+is set along T_i, so that the fingers move in Pi_i.
 
 The approach planner (``topo_drake.planning.approach``) also uses the goal region
-``pregrasp_poses`` (the heuristic orientation turned about T_i, 12-20 cm from M_i) and other
-starts on the 50 cm sphere (``goal_start_poses``, ``sphere_start_poses``).
+``pregrasp_poses`` (the heuristic orientation turned about T_i, ``Hand.pregrasp_standoffs``
+from M_i) and other starts on the start sphere (``goal_start_poses``, ``sphere_start_poses``).
 """
 
 from __future__ import annotations
@@ -21,27 +21,45 @@ import numpy as np
 
 from topo_drake.poses import quaternion_wxyz, rotate, rotation_about
 
-START_DISTANCE = 0.5  # m (paper Sec. IV)
-#: Pre-grasp stand-offs (m): palm centre to M_i along the approach axis; the open Barrett hand
-#: reaches ~8.5 cm past its palm centre, so its fingertips stop 1.5-11.5 cm short of M_i.
-STANDOFFS = (0.15, 0.12, 0.18, 0.20)
 #: Approach directions of the goal region: V_i1 turned about T_i by these angles (rad), so the
 #: fingers stay in Pi_i and the winding sign of the heuristic orientation is kept; nearest the
 #: paper's direction first, then round to the side (a rail inside a ladder is reached from
 #: beside it, at +-90 degrees) and to the far side of the loop (180).
-GOAL_TILTS = tuple(float(a) for a in np.deg2rad(
-    (0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 80.0, -80.0, 100.0, -100.0, 120.0, -120.0, 140.0, -140.0,
-     160.0, -160.0, 180.0)))
-SPHERE_CANDIDATES = 64  # seeded directions tried for starts on the START_DISTANCE sphere
+GOAL_TILTS = tuple(
+    float(a)
+    for a in np.deg2rad(
+        (
+            0.0,
+            20.0,
+            -20.0,
+            40.0,
+            -40.0,
+            60.0,
+            -60.0,
+            80.0,
+            -80.0,
+            100.0,
+            -100.0,
+            120.0,
+            -120.0,
+            140.0,
+            -140.0,
+            160.0,
+            -160.0,
+            180.0,
+        )
+    )
+)
+SPHERE_CANDIDATES = 64  # seeded directions tried for starts on the start sphere
 
 
-def start_axis(target, hand=None) -> np.ndarray:
+def start_axis(target, hand) -> np.ndarray:
     """The approach direction (3,) of the start pose: V_i1 (the paper's), or V_i2 for a hand
     whose ``start_axis`` is "V2" (its fingers then spread along V_i1, one through the hole)."""
-    return np.asarray(target.V2 if hand is not None and hand.start_axis == "V2" else target.V1, float)
+    return np.asarray(target.V2 if hand.start_axis == "V2" else target.V1, float)
 
 
-def start_rotation(target, flip: bool = False, hand=None) -> np.ndarray:
+def start_rotation(target, flip: bool, hand) -> np.ndarray:
     """Palm rotation R_WP (3,3) facing M_i: approach axis = the hand's start axis (V_i1, or
     V_i2, see ``start_axis``), finger-plane normal = +-T_i.
 
@@ -49,16 +67,16 @@ def start_rotation(target, flip: bool = False, hand=None) -> np.ndarray:
         target: ``SegmentTarget`` (M, T, V1, V2).
         flip: turn the hand by 180 degrees about its approach axis (the other winding sign).
         hand: the ``Hand`` whose palm-frame axes are used (its approach axis and the normal
-            of its fingers' closing planes; default: +z and +x, as for the Barrett hand).
+            of its fingers' closing planes) and whose ``start_axis`` is followed.
     """
     return facing_rotation(start_axis(target, hand), target.T, flip, hand)
 
 
-def facing_rotation(approach_W, normal_W, flip: bool = False, hand=None) -> np.ndarray:
-    """Palm rotation R_WP (3,3) with the approach axis along ``approach_W`` (3,) and the
+def facing_rotation(approach_W, normal_W, flip: bool, hand) -> np.ndarray:
+    """Palm rotation R_WP (3,3) with the hand's approach axis along ``approach_W`` (3,) and its
     finger-plane normal along +-``normal_W`` (3,), orthogonal to it; see ``start_rotation``."""
-    a_P = np.array([0.0, 0.0, 1.0]) if hand is None else np.asarray(hand.approach_axis_P, float)
-    n_P = np.array([1.0, 0.0, 0.0]) if hand is None else np.asarray(hand.closing_plane_normal_P, float)
+    a_P = np.asarray(hand.approach_axis_P, float)
+    n_P = np.asarray(hand.closing_plane_normal_P, float)
     b_P = np.cross(a_P, n_P)
     s = -1.0 if flip else 1.0
     # map palm axes (n, b, a) to world (s N, s (A x N), A): right-handed since a = n x b
@@ -70,21 +88,20 @@ def facing_rotation(approach_W, normal_W, flip: bool = False, hand=None) -> np.n
     return W @ P.T
 
 
-def start_position(target, rotation: np.ndarray, palm_centre_P, distance: float = START_DISTANCE,
-                   hand=None) -> np.ndarray:
-    """Palm origin (3,) so that the palm centre lies ``distance`` metres from M_i back along
-    the hand's start axis (-V_i1, or -V_i2, see ``start_axis``)."""
-    centre_W = np.asarray(target.M, float) - distance * start_axis(target, hand)
-    return centre_W - rotation @ np.asarray(palm_centre_P, float)
+def start_position(target, rotation: np.ndarray, hand) -> np.ndarray:
+    """Palm origin (3,) so that the palm centre lies ``hand.start_distance`` metres from M_i back
+    along the hand's start axis (-V_i1, or -V_i2, see ``start_axis``)."""
+    centre_W = np.asarray(target.M, float) - hand.start_distance * start_axis(target, hand)
+    return centre_W - rotation @ np.asarray(hand.palm_centre_P, float)
 
 
-def initial_configuration(system, target, distance=None):
+def initial_configuration(system, target):
     """The paper's start pose for ``target``: (q (nq,), windings (l,)), the roll with the larger
     (positive) initial windings.
 
     Args:
         system: ``GraspDiagram`` (its scene, hand and ``task_coordinates``).
-        target: ``SegmentTarget``. distance: palm centre to M_i (m), default ``START_DISTANCE``.
+        target: ``SegmentTarget``; the palm centre starts ``hand.start_distance`` from M_i.
     """
     from pydrake.math import RigidTransform, RotationMatrix
 
@@ -92,8 +109,7 @@ def initial_configuration(system, target, distance=None):
     best = None
     for flip in (False, True):
         R = start_rotation(target, flip, hand)
-        x = start_position(target, R, hand.palm_centre_P,
-                           START_DISTANCE if distance is None else distance, hand)
+        x = start_position(target, R, hand)
         q = system.scene.q_from(RigidTransform(RotationMatrix(R), x), hand.open_u)
         w = system.task_coordinates(q, target)[: len(hand.control_curves)]
         if best is None or w.min() > best[1].min():
@@ -106,12 +122,13 @@ def _pose_from(R, centre, palm_centre_P) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(centre, float) - R @ np.asarray(palm_centre_P, float), quaternion_wxyz(R)
 
 
-def pregrasp_poses(target, rotation, hand, standoffs=STANDOFFS, tilts=GOAL_TILTS) -> list:
+def pregrasp_poses(target, rotation, hand, tilts=GOAL_TILTS) -> list:
     """Candidate pre-grasp poses facing segment i, in preference order: [(x (3,), quat (4,))].
 
-    The heuristic orientation ``rotation`` (3,3) (approach axis V_i1, fingers in Pi_i) turned
-    about T_i by each tilt (rad), with the palm centre ``standoff`` metres from M_i along the
-    turned approach axis: the goal region of the approach planner.
+    The heuristic orientation ``rotation`` (3,3) (approach axis in Pi_i, fingers in Pi_i)
+    turned about T_i by each tilt (rad), with the palm centre each of
+    ``hand.pregrasp_standoffs`` metres from M_i along the turned approach axis: the goal region
+    of the approach planner.
     """
     M, T = np.asarray(target.M, float), np.asarray(target.T, float)
     a_P = np.asarray(hand.approach_axis_P, float)
@@ -119,14 +136,13 @@ def pregrasp_poses(target, rotation, hand, standoffs=STANDOFFS, tilts=GOAL_TILTS
     for tilt in tilts:
         R = rotation_about(T, tilt) @ np.asarray(rotation, float)
         a_W = R @ a_P
-        for d in standoffs:
+        for d in hand.pregrasp_standoffs:
             out.append(_pose_from(R, M - d * a_W, hand.palm_centre_P))
     return out
 
 
-def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDIDATES,
-                       distance: float = START_DISTANCE) -> list:
-    """Start poses on the sphere of radius ``distance`` around M_i: [(x (3,), quat (4,))].
+def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDIDATES) -> list:
+    """Start poses on the sphere of radius ``hand.start_distance`` around M_i: [(x (3,), quat (4,))].
 
     ``n`` directions drawn uniformly from a ``numpy`` Generator seeded with ``seed``, sorted by
     their angle to the paper's start direction -V_i1; each pose faces M_i (approach axis towards
@@ -146,20 +162,21 @@ def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDID
         if np.linalg.norm(nrm) < 1e-6:
             continue
         R = facing_rotation(a, nrm / np.linalg.norm(nrm), False, hand)
-        out.append(_pose_from(R, M + distance * u, hand.palm_centre_P))
+        out.append(_pose_from(R, M + hand.start_distance * u, hand.palm_centre_P))
     return out
 
 
-def goal_start_poses(target, goals, hand, distance: float = START_DISTANCE) -> list:
-    """For each goal pose, the start on the ``distance`` sphere around M_i on that goal's own
+def goal_start_poses(target, goals, hand) -> list:
+    """For each goal pose, the start on the start sphere around M_i on that goal's own
     approach line, in the goal's orientation: [(x (3,), quat (4,))], in the goals' order.
 
-    The palm centre sits ``distance`` metres from M_i on the line from M_i through the goal's
-    palm centre, so the hand only translates from the start to the goal: the start the paper's
+    The palm centre sits ``hand.start_distance`` metres from M_i on the line from M_i through
+    the goal's palm centre, so the hand only translates from the start to the goal: the start the paper's
     heuristic would give had it approached along the goal's direction instead of V_i1.
     """
     M = np.asarray(target.M, float)
     p_P = np.asarray(hand.palm_centre_P, float)
+    distance = hand.start_distance
     out = []
     for x, quat in goals:
         x, quat = np.asarray(x, float), np.asarray(quat, float)

@@ -10,7 +10,6 @@ from topo_drake.topology.basis import Loop, shortest_loops
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, filtered_delaunay
 from topo_drake.topology.edge_limit import ScaleChoice, auto_edge_limit
 from topo_drake.topology.frames import (
-    HAND_MIN_DIAMETER,
     SegmentFrames,
     graspable_filter,
     min_inner_diameter,
@@ -25,7 +24,6 @@ __all__ = [
     "BettiCurve",
     "DelaunayFiltration",
     "FilteredComplex",
-    "HAND_MIN_DIAMETER",
     "Loop",
     "LoopsResult",
     "PAPER_EPSILON",

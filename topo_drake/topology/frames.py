@@ -15,10 +15,6 @@ import numpy as np
 from topo_drake.errors import GeometryError, ParameterError
 from topo_drake.topology.basis import Loop
 
-#: Minimum inner diameter (m) of a loop the Barrett hand can close around: its fingers are
-#: about 25 mm wide, so an opening must be wider than that, with a few mm of clearance.
-HAND_MIN_DIAMETER = 0.03
-
 
 @dataclass
 class SegmentFrames:
@@ -113,9 +109,9 @@ def check_hand_min_diameter(value) -> float:
     return v
 
 
-def graspable_filter(loops: list[Loop], hand_min_diameter: float = HAND_MIN_DIAMETER) -> list[Loop]:
-    """Mark loops whose inner diameter is below ``hand_min_diameter`` (m) as not graspable
-    (with the reason); loops are kept, never dropped."""
+def graspable_filter(loops: list[Loop], hand_min_diameter: float) -> list[Loop]:
+    """Mark loops whose inner diameter is below ``hand_min_diameter`` (m; a hand's
+    ``Hand.min_loop_diameter``) as not graspable (with the reason); loops are kept, never dropped."""
     hmin = check_hand_min_diameter(hand_min_diameter)
     for lp in loops:
         lp.min_inner_diameter = min_inner_diameter(lp.vertices)

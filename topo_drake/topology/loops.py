@@ -18,7 +18,7 @@ from topo_drake.errors import ParameterError
 from topo_drake.topology.basis import Loop, shortest_loops
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, check_max_edge
 from topo_drake.topology.edge_limit import SOLID_ADVICE, ScaleChoice, auto_edge_limit, class_plateaus
-from topo_drake.topology.frames import HAND_MIN_DIAMETER, check_hand_min_diameter, graspable_filter
+from topo_drake.topology.frames import check_hand_min_diameter, graspable_filter
 from topo_drake.topology.homology import Annotation, annotation, betti_numbers, forests
 from topo_drake.topology.persistence import h1_persistence
 
@@ -140,12 +140,14 @@ def find_loops(
     epsilon="auto",
     exact: bool = False,
     check_exact: bool = False,
-    hand_min_diameter: float = HAND_MIN_DIAMETER,
+    hand_min_diameter: float = 0.0,
     seed: int = 0,
     n_roots: int = 4,
 ) -> LoopsResult:
     """Loops of a point cloud (N,3) metres: filtered Delaunay complex at ``epsilon`` (m, or
-    "auto"), its Betti numbers, a shortest H1 basis and the graspable filter.
+    "auto"), its Betti numbers, a shortest H1 basis and the graspable filter (loops with an
+    inner diameter below ``hand_min_diameter`` m are not graspable; the grasp layer passes the
+    hand's ``min_loop_diameter``, the default 0 marks every loop graspable).
 
     ``seconds`` times the algorithm alone: scipy's modules are imported before the clock starts.
     """

@@ -349,7 +349,8 @@ def test_auto_grasp_closes_the_opening_onto_a_block():
     the opening until the pads touch it (pad gap u + 5 mm = 40 mm plus the contact band)."""
     import trimesh
 
-    from topo_drake.autograsp import CONTACT, auto_grasp
+    from topo_drake.autograsp import auto_grasp
+    from topo_drake.constants import CONTACT_DISTANCE as CONTACT
     from topo_drake.control.diagram import GraspDiagram
 
     _sdf_root()

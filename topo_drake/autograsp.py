@@ -1,14 +1,14 @@
 """Auto-grasp (paper Sec. IV, ref. [25]): close the hand on the object after the controller.
 
 1. Move the hand forward along its approach axis until contact (signed distance to the object
-   within ``contact`` metres), at most ``Hand.grasp_travel``; no contact within reach: no move.
+   within ``constants.CONTACT_DISTANCE``), at most ``Hand.grasp_travel``; no contact within reach: no move.
 2. Close the fingers one by one, each until one of its links touches the object or another
    (non-adjacent) hand link, or its joint limit (closing moves u[k] towards u_upper, or
    towards u_lower for a coordinate whose ``closing_signs`` entry is -1, a gripper's opening).
 
 Contact comes from Drake signed distances through ``GraspDiagram.signed_distance``. Each
 motion is a coarse march followed by bisection, so the final configurations keep
-min_distance >= -contact.
+min_distance >= -CONTACT_DISTANCE.
 """
 
 from __future__ import annotations
@@ -67,13 +67,12 @@ def finger_links(scene, k: int) -> set[str]:
     return {plant.get_body(b).name() for b in bodies} & set(hand.links)
 
 
-def auto_grasp(system, q, contact: float = CONTACT_DISTANCE) -> AutoGraspResult:
+def auto_grasp(system, q) -> AutoGraspResult:
     """Approach until contact, then close each finger until contact or its limit.
 
     Args:
         system: a ``GraspDiagram`` (its scene and signed-distance queries).
         q: (nq,) plant positions after the controller.
-        contact: contact threshold (m).
     """
     scene, hand = system.scene, system.scene.hand
     pose, u = scene.pose_u_from(q)
@@ -81,6 +80,8 @@ def auto_grasp(system, q, contact: float = CONTACT_DISTANCE) -> AutoGraspResult:
 
     def moved(s):
         return RigidTransform(pose.rotation(), pose.translation() + s * axis)
+
+    contact = CONTACT_DISTANCE
 
     def object_contact(q_try, links=None, include_self=False):
         sd = system.signed_distance(q_try, contact, include_self=include_self)

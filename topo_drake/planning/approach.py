@@ -144,9 +144,6 @@ def plan_approach(
     clearance: float = PLANNING_CLEARANCE,
     resolution=DEFAULT_RESOLUTION,
     seed: int = 0,
-    u=None,
-    bounds=None,
-    simplify: bool = True,
     checker: HandClearance | None = None,
     start_kind: str = "heuristic",
     max_checks: int | None = None,
@@ -155,19 +152,17 @@ def plan_approach(
 
     The straight motion of each start-goal pair is tried first ("direct"); otherwise OMPL
     (RRTConnect by default; "rrt", "rrtstar") plans in SE(3) over palm positions inside
-    ``bounds`` with all start poses as roots and the goal poses as a goal set, validity and
-    motions from ``HandClearance`` (Drake signed distance with the clearance margin, motions at
-    ``resolution``), OMPL's generator seeded from ``seed``, until ``max_checks`` signed-distance
-    evaluations (default ``CHECKS_PER_SECOND * time_budget``) or ``time_budget`` seconds;
-    the path is then simplified (OMPL's PathSimplifier, to convergence: deterministic).
+    ``ompl_solver.planning_bounds`` with all start poses as roots and the goal poses as a goal
+    set, validity and motions from ``HandClearance`` (Drake signed distance with the clearance
+    margin, motions at ``resolution``), OMPL's generator seeded from ``seed``, until
+    ``max_checks`` signed-distance evaluations (default ``CHECKS_PER_SECOND * time_budget``) or
+    ``time_budget`` seconds; the path is then simplified (OMPL's PathSimplifier: deterministic).
     The rotation subspace is weighted by 2 * hand radius so that SE(3) distances approximate
     the travel of the hand's farthest point (m).
 
     Args:
         system: ``GraspDiagram`` or ``HandScene`` with the object.
         start, goal: a pose (RigidTransform, (4,4), [x, y, z, qw, qx, qy, qz]) or a list.
-        u: hand pre-shape (nu,), default open. bounds: (lo (3,), hi (3,)) palm positions (m),
-            default the object box and the poses, padded by the hand radius + 10 cm.
         checker: reuse a ``HandClearance`` (its cache) across queries.
 
     Raises:
@@ -175,7 +170,7 @@ def plan_approach(
     """
     check_planner_parameters(planner, time_budget, clearance, resolution)
     t0 = time.perf_counter()
-    checker = checker or HandClearance(system, u, clearance, resolution)
+    checker = checker or HandClearance(system, clearance, resolution)
     q_before = checker.evaluations
     starts, goals = _as_pose_list(start), _as_pose_list(goal)
 
@@ -214,7 +209,7 @@ def plan_approach(
     if max_checks is None:
         max_checks = int(CHECKS_PER_SECOND * time_budget)
     path = ompl_solver.solve(
-        checker, starts, goals, planner, deadline, checker.evaluations + max_checks, seed, bounds, simplify
+        checker, starts, goals, planner, deadline, checker.evaluations + max_checks, seed
     )
     if path is None:
         return result(

@@ -33,7 +33,7 @@ def hand_radius(scene, u) -> float:
 
 
 class HandClearance:
-    """Clearance of the open hand (a rigid body at pre-shape u) from the object at palm poses.
+    """Clearance of the open hand (a rigid body at ``hand.open_u``) from the object at palm poses.
 
     ``distance(x, quat)`` is a lower bound on the hand-object signed distance (m): Drake's
     SceneGraph signed distance when the hand is within ``DISTANCE_CAP`` of the object, else the
@@ -50,17 +50,16 @@ class HandClearance:
     Args:
         system: a ``GraspDiagram`` (``signed_distance(q, max_distance)``, ``scene``) or a
             standalone ``HandScene``.
-        u: hand pre-shape (nu,) (default ``hand.open_u``).
         clearance: m. resolution: (m, rad).
     """
 
-    def __init__(self, system, u=None, clearance: float = PLANNING_CLEARANCE, resolution=DEFAULT_RESOLUTION):
+    def __init__(self, system, clearance: float = PLANNING_CLEARANCE, resolution=DEFAULT_RESOLUTION):
         from pydrake.math import RigidTransform
 
         self.system = system
         self.scene = system.scene if hasattr(system, "scene") else system
         hand = self.scene.hand
-        self.u = np.asarray(hand.open_u if u is None else u, float)
+        self.u = np.asarray(hand.open_u, float)
         self.clearance = float(clearance)
         self.cap = float(max(DISTANCE_CAP, clearance))
         self.step, self.max_turn = float(resolution[0]), float(resolution[1])
@@ -144,7 +143,7 @@ def checker_for(system, clearance: float, resolution) -> HandClearance:
     key = (float(clearance), float(resolution[0]), float(resolution[1]))
     per_system = _CHECKERS.setdefault(system, {})
     if key not in per_system:
-        per_system[key] = HandClearance(system, None, clearance, resolution)
+        per_system[key] = HandClearance(system, clearance, resolution)
     return per_system[key]
 
 

@@ -120,9 +120,7 @@ def planning_bounds(checker, poses, pad: float = BOUNDS_PAD) -> tuple[np.ndarray
     return lo, hi
 
 
-def solve(
-    checker, starts, goals, planner: str, deadline: float, query_limit: int, seed: int, bounds, simplify: bool
-):
+def solve(checker, starts, goals, planner: str, deadline: float, query_limit: int, seed: int):
     """Run the OMPL planner until a path, ``time.perf_counter() > deadline`` or
     ``checker.evaluations >= query_limit`` (cache hits count: the outcome does not depend on
     what earlier queries cached).
@@ -130,8 +128,7 @@ def solve(
     Args:
         checker: ``HandClearance`` (validity, motions, hand radius, object box).
         starts, goals: lists of (x (3,), quat wxyz (4,)); all starts are roots, the goals a goal set.
-        planner: a name of ``PLANNERS``. bounds: (lo (3,), hi (3,)) or None.
-        simplify: shortcut the path (OMPL's PathSimplifier, bounded and deterministic).
+        planner: a name of ``PLANNERS``. The palm positions stay inside ``planning_bounds``.
 
     Returns:
         The waypoint list [(x, quat), ...] or None.
@@ -145,7 +142,7 @@ def solve(
     if not _OMPL_STATE["guard"]:
         configure_ompl_output(_OMPL_STATE["verbose"])
     _seed_ompl(seed)  # before any OMPL object that owns a generator
-    lo, hi = bounds if bounds is not None else planning_bounds(checker, starts + goals)
+    lo, hi = planning_bounds(checker, starts + goals)
     space = ob.SE3StateSpace()
     rb = ob.RealVectorBounds(3)
     for k in range(3):
@@ -189,10 +186,10 @@ def solve(
     if not pdef.hasExactSolution():
         return None
     path = pdef.getSolutionPath()
-    if simplify:  # bounded, deterministic shortcutting (simplifyMax costs 2-3x the planning)
-        simplifier = og.PathSimplifier(si)
-        simplifier.reduceVertices(path)
-        simplifier.collapseCloseVertices(path)
+    # bounded, deterministic shortcutting (OMPL's simplifyMax costs 2-3x the planning)
+    simplifier = og.PathSimplifier(si)
+    simplifier.reduceVertices(path)
+    simplifier.collapseCloseVertices(path)
     out = [_state_arrays(path.getState(k)) for k in range(path.getStateCount())]
     algo.clear()
     return out

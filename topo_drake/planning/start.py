@@ -122,18 +122,18 @@ def _pose_from(R, centre, palm_centre_P) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(centre, float) - R @ np.asarray(palm_centre_P, float), quaternion_wxyz(R)
 
 
-def pregrasp_poses(target, rotation, hand, tilts=GOAL_TILTS) -> list:
+def pregrasp_poses(target, rotation, hand) -> list:
     """Candidate pre-grasp poses facing segment i, in preference order: [(x (3,), quat (4,))].
 
     The heuristic orientation ``rotation`` (3,3) (approach axis in Pi_i, fingers in Pi_i)
-    turned about T_i by each tilt (rad), with the palm centre each of
+    turned about T_i by each of ``GOAL_TILTS`` (rad), with the palm centre each of
     ``hand.pregrasp_standoffs`` metres from M_i along the turned approach axis: the goal region
     of the approach planner.
     """
     M, T = np.asarray(target.M, float), np.asarray(target.T, float)
     a_P = np.asarray(hand.approach_axis_P, float)
     out = []
-    for tilt in tilts:
+    for tilt in GOAL_TILTS:
         R = rotation_about(T, tilt) @ np.asarray(rotation, float)
         a_W = R @ a_P
         for d in hand.pregrasp_standoffs:
@@ -141,18 +141,19 @@ def pregrasp_poses(target, rotation, hand, tilts=GOAL_TILTS) -> list:
     return out
 
 
-def sphere_start_poses(target, rotation, hand, seed: int, n: int = SPHERE_CANDIDATES) -> list:
+def sphere_start_poses(target, rotation, hand, seed: int) -> list:
     """Start poses on the sphere of radius ``hand.start_distance`` around M_i: [(x (3,), quat (4,))].
 
-    ``n`` directions drawn uniformly from a ``numpy`` Generator seeded with ``seed``, sorted by
-    their angle to the paper's start direction -V_i1; each pose faces M_i (approach axis towards
-    it) with the finger-plane normal closest to that of ``rotation`` (the heuristic's roll).
+    ``SPHERE_CANDIDATES`` directions drawn uniformly from a ``numpy`` Generator seeded with
+    ``seed``, sorted by their angle to the hand's start direction (-V_i1 or -V_i2); each pose
+    faces M_i (approach axis towards it) with the finger-plane normal closest to that of
+    ``rotation`` (the heuristic's roll).
     """
     M = np.asarray(target.M, float)
     R0 = np.asarray(rotation, float)
     n_P = np.asarray(hand.closing_plane_normal_P, float)
     normal0 = R0 @ n_P
-    dirs = np.random.default_rng(seed).normal(size=(n, 3))
+    dirs = np.random.default_rng(seed).normal(size=(SPHERE_CANDIDATES, 3))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     dirs = dirs[np.argsort(-(dirs @ -start_axis(target, hand)), kind="stable")]
     out = []

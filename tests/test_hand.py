@@ -15,7 +15,8 @@ from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
 from pydrake.multibody.parsing import Parser  # noqa: E402
 from pydrake.multibody.plant import MultibodyPlant  # noqa: E402
 
-from topo_drake.scene import HandScene, as_pose, pose_to_list  # noqa: E402
+from topo_drake.poses import as_pose, pose_to_list  # noqa: E402
+from topo_drake.scene import HandScene  # noqa: E402
 
 # D-H table of the BH8-280/282 user manual (numbers typed from the issue, not imported).
 AW, A1, A2, A3, DW, D3 = 0.025, 0.05, 0.07, 0.05, 0.084, 0.0095

@@ -54,7 +54,7 @@ def replay_file(one_grasp, tmp_path_factory):
 
 
 def test_trajectory_reproduces_the_hypothesis(one_grasp, replay_file):
-    from topo_drake.scene import pose_to_list
+    from topo_drake.poses import pose_to_list
 
     cloud, loop, system, hyp = one_grasp
     trajectory, _ = replay_file
@@ -157,8 +157,8 @@ def test_rrt_hypothesis_replays_its_approach_path(one_grasp):
     from its end and lands on the recorded grasp."""
     from topo_drake.control.task_map import SegmentTarget
     from topo_drake.grasp import APPROACHES
+    from topo_drake.poses import pose_to_list
     from topo_drake.replay import grasp_trajectory
-    from topo_drake.scene import pose_to_list
 
     if "rrt" not in APPROACHES:
         pytest.skip("the rrt approach is not wired into grasp.py in this build")

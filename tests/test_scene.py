@@ -48,9 +48,10 @@ def test_scenarios_listed_and_parsed():
     from pydrake.multibody.parsing import ModelDirective
 
     from topo_drake.collision import DEFAULT_VHACD, VhacdParams
+    from topo_drake.constants import PLANNING_CLEARANCE as DEFAULT_CLEARANCE
     from topo_drake.control.controllers import ControllerParams
     from topo_drake.control.stop_rule import StopRule
-    from topo_drake.planning import DEFAULT_CLEARANCE, DEFAULT_TIME_BUDGET
+    from topo_drake.planning import DEFAULT_TIME_BUDGET
 
     assert "barrett" in scenario_names()
     sc = load_scenario("barrett")

@@ -20,7 +20,6 @@ Segments run in parallel over worker processes, each with one diagram built once
 from __future__ import annotations
 
 import logging
-import os
 import time
 from dataclasses import asdict, dataclass, field, replace
 
@@ -31,6 +30,7 @@ from topo_drake.constants import GLI_THRESHOLDS, MAX_SEGMENT_LENGTH, REPORT_DIST
 from topo_drake.control import CONTROLLERS
 from topo_drake.errors import GeometryError, NoLoopsError, ParameterError
 from topo_drake.hands import get_hand
+from topo_drake.workers import default_workers, run_in_workers
 
 log = logging.getLogger(__name__)
 
@@ -231,6 +231,7 @@ def _init_worker(object_mesh, decomposition, hand, controller, params, surface, 
     _WORKER["surface"] = surface
     _WORKER["loops"] = loops_vertices
     _WORKER["stop_rule"] = stop_rule
+    _WORKER["meshcat"] = meshcat
     if verify is not None:  # the verifier's plant, built once per worker, next to the grasp diagram
         from topo_drake.verify.verifier import init_worker
 
@@ -242,19 +243,13 @@ def _run_item(item):
     k, i, target, approach, seed = item
     hyp = grasp_segment(_WORKER["system"], _WORKER["loops"][k], k, i, target, _WORKER["surface"], approach,
                         _WORKER["stop_rule"], seed)
+    if _WORKER["meshcat"]:  # show the final grasp (meshcat runs in one process)
+        _WORKER["system"].show(hyp)
     if hyp.accepted and _WORKER.get("verify"):
         from topo_drake.verify.verifier import worker_verify
 
         hyp.verification = worker_verify(hyp)
     return hyp
-
-
-def default_workers() -> int:
-    """Worker processes: the cores available to this process."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - non-Linux
-        return max(1, os.cpu_count() or 1)
 
 
 @dataclass
@@ -366,45 +361,23 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
     init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface,
             work.loop_vertices, stop_rule, meshcat, verbose, scenario, verify)
     t0 = time.perf_counter()
-    results = list(_map(items, init, n_workers, progress, meshcat))
+    results = list(_map(items, init, n_workers, progress))
     t_control = time.perf_counter() - t0
     results.sort(key=lambda h: (h.loop, h.segment))
     return GraspResult(
         loops=loops_result, hypotheses=[h for h in results if h.accepted],
         rejected=[h for h in results if not h.accepted], approach=approach, controller=controller,
         hand=hand, seconds={"setup": work.seconds, "hypotheses": t_control,
-                            "total": time.perf_counter() - t_all, "workers": n_workers}, scenario=used.to_dict())
+                            "total": time.perf_counter() - t_all, "workers": n_workers},
+        scenario=used.to_dict())
 
 
-def _map(items, init, n_workers: int, progress: bool, meshcat: bool):
+def _map(items, init, n_workers: int, progress: bool):
     """Run the items in one process or a fork pool, each worker building its diagram once."""
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(items), unit="segment", desc="grasps", leave=False)
     try:
-        if n_workers == 1:
-            _init_worker(*init)
-            for item in items:
-                hyp = _run_item(item)
-                if meshcat:  # show the final grasp
-                    _WORKER["system"].show(hyp)
-                yield hyp
-                if bar:
-                    bar.update()
-            return
-        import multiprocessing as mp
-
-        ctx = mp.get_context("fork")
-        with ctx.Pool(n_workers, initializer=_init_worker, initargs=init) as pool:
-            for hyp in pool.imap_unordered(_run_item, items, chunksize=1):
-                yield hyp
-                if bar:
-                    bar.update()
+        yield from run_in_workers(_run_item, items, _init_worker, init, n_workers,
+                                  ("grasps", "segment") if progress else None)
     finally:
-        if bar:
-            bar.close()
         if _WORKER.get("verify"):
             from topo_drake.verify.verifier import release_worker
 

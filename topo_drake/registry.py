@@ -72,5 +72,9 @@ class Registry:
     def __iter__(self):
         return iter(self.names())
 
+    def __getitem__(self, index: int) -> str:
+        """The name registered ``index``-th (the registry reads as a sequence of names)."""
+        return self.names()[index]
+
     def __len__(self) -> int:
         return len(self._entries)

@@ -36,12 +36,13 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.parsing import ModelDirective, ModelDirectives
 
 from topo_drake.collision import VhacdParams
+from topo_drake.constants import PLANNING_CLEARANCE
 from topo_drake.control.controllers import ControllerParams
 from topo_drake.control.stop_rule import StopRule
 from topo_drake.control.task_map import COLLISION_DISTANCE, SAFETY_DISTANCE
 from topo_drake.errors import InputError, ParameterError
 from topo_drake.hands import get_hand
-from topo_drake.planning import DEFAULT_CLEARANCE, DEFAULT_TIME_BUDGET, PLANNERS
+from topo_drake.planning import DEFAULT_TIME_BUDGET, PLANNERS
 
 CHILD_NAME = "scenario"
 
@@ -74,9 +75,9 @@ class PlannerOptions:
     clearance: metres between the open hand and the object along the path.
     """
 
-    planner: str = PLANNERS[0]
+    planner: str = PLANNERS.default
     time_budget: float = DEFAULT_TIME_BUDGET
-    clearance: float = DEFAULT_CLEARANCE
+    clearance: float = PLANNING_CLEARANCE
 
     def to_kwargs(self) -> dict:
         """Keyword arguments of ``rrt_approach``."""

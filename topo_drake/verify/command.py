@@ -49,8 +49,8 @@ def add_verify_options(p: argparse.ArgumentParser, flag: bool = False) -> None:
     g.add_argument(
         "--escape-planner",
         choices=PLANNERS,
-        default=PLANNERS[0],
-        help=f"OMPL planner of the escape search (default {PLANNERS[0]})",
+        default=PLANNERS.default,
+        help=f"OMPL planner of the escape search (default {PLANNERS.default})",
     )
 
 
@@ -182,10 +182,10 @@ def load_object(data: dict, grasps_path="grasps file"):
 
 def cmd_verify(args) -> int:
     """``topo-drake verify GRASPS_JSON``."""
-    from topo_drake.grasp import default_workers
     from topo_drake.report import check_writable, format_table, write_json
     from topo_drake.verify.summary import verification_summary
     from topo_drake.verify.verifier import verify_hypotheses
+    from topo_drake.workers import default_workers
 
     src = Path(args.grasps_json)
     out = Path(args.json) if args.json else src.with_name("verified.json")

@@ -49,8 +49,8 @@ def add_verify_options(p: argparse.ArgumentParser, flag: bool = False) -> None:
     g.add_argument(
         "--escape-planner",
         choices=PLANNERS,
-        default=PLANNERS.default,
-        help=f"OMPL planner of the escape search (default {PLANNERS.default})",
+        default=PLANNERS[0],
+        help=f"OMPL planner of the escape search (default {PLANNERS[0]})",
     )
 
 

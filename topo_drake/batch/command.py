@@ -41,7 +41,8 @@ def _epsilon(text: str):
 
 def add_batch_parser(sub, parents) -> None:
     """Register ``batch`` on the sub-parsers ``sub``."""
-    from topo_drake.grasp import APPROACHES, CONTROLLER_NAMES
+    from topo_drake.approaches import APPROACHES
+    from topo_drake.control import CONTROLLERS
 
     p = sub.add_parser(
         "batch",
@@ -96,8 +97,8 @@ def add_batch_parser(sub, parents) -> None:
         metavar="M",
         help="reject loops with a smaller inner diameter (m)",
     )
-    g.add_argument("--approach", choices=APPROACHES, default=APPROACHES[0])
-    g.add_argument("--controller", choices=CONTROLLER_NAMES, default="diffik")
+    g.add_argument("--approach", choices=APPROACHES.names(), default=APPROACHES.default)
+    g.add_argument("--controller", choices=CONTROLLERS.names(), default=CONTROLLERS.default)
     g.add_argument("--hand", default="barrett", help="hand model (default barrett)")
     g.add_argument(
         "--scenario",

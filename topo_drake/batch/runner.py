@@ -73,7 +73,7 @@ def start_ray(address: str | None, cpus: int | None, object_store_mb: int | None
             }
             ray.init(address=address, runtime_env=runtime_env, **common)
         else:
-            from topo_drake.grasp import default_workers
+            from topo_drake.workers import default_workers
 
             local = {
                 "num_cpus": cpus or default_workers(),

@@ -82,7 +82,8 @@ def prepare_run(job, data: bytes | None, seed: int, opts: BatchOptions, scenario
     complex), complex (its JSON summary), points, items [(loop, segment, target, approach,
     seed)], joint_names, seconds {load, loops, setup}.
     """
-    from topo_drake.grasp import MAX_SEGMENT_LENGTH, prepare_segments
+    from topo_drake.constants import MAX_SEGMENT_LENGTH
+    from topo_drake.grasp import prepare_segments
     from topo_drake.hands import get_hand
     from topo_drake.topology import find_loops
 

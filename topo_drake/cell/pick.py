@@ -173,12 +173,12 @@ def pregrasp_pose(X_grasp: RigidTransform, hand, standoff: float) -> RigidTransf
 
 
 def open_preshape(hand, u_grasp) -> np.ndarray:
-    """The approach pre-shape: the closing coordinates at their lower limits (Barrett: the
-    fingers straight along the approach axis, so that the bar the loop runs around can pass
+    """The approach pre-shape: the closing coordinates fully open (``Hand.open_limit``; Barrett:
+    the fingers straight along the approach axis, so that the bar the loop runs around can pass
     between them on a straight approach), the others (Barrett: spread) as in the hypothesis."""
     u = np.asarray(u_grasp, float).copy()
-    closing = list(hand.closing_u)
-    u[closing] = np.asarray(hand.u_lower, float)[closing]
+    for k in hand.closing_u:
+        u[k] = hand.open_limit(k)
     return u
 
 
@@ -309,7 +309,7 @@ def pick(
             f"the iiwa's shoulder, the hand reaches {radius:.2f} m"
         )
     bar.stage("loops")
-    loops = find_loops(points, seed=seed)
+    loops = find_loops(points, seed=seed, hand_min_diameter=hand.min_loop_diameter)
     t = lap("loops", t)
     bar.stage("hypotheses")
     surface = loops.complex.boundary_surface()

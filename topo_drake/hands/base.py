@@ -190,6 +190,12 @@ class Hand:
         sign = self.closing_signs[self.closing_u.index(k)]
         return float(self.u_upper[k] if sign > 0 else self.u_lower[k])
 
+    def open_limit(self, k: int) -> float:
+        """The limit of u[k] at which closing coordinate k is fully open (the other end from
+        ``closed_limit``)."""
+        sign = self.closing_signs[self.closing_u.index(k)]
+        return float(self.u_lower[k] if sign > 0 else self.u_upper[k])
+
     @property
     def nu(self) -> int:
         """Number of actuated coordinates."""

@@ -303,7 +303,8 @@ def test_closing_description():
     with pytest.raises(ParameterError, match="hand 'bad': closing_plane_normal_P must be a non-zero finite"):
         dataclasses.replace(hand, name="bad", closing_plane_normal_P=np.zeros(3))
     assert other.closing_signs == (1.0, 1.0, 1.0, 1.0)  # default: every closing coordinate closes upwards
-    with pytest.raises(ParameterError, match=r"hand 'bad': closing_signs must hold \+1 or -1 for each of the 4 "):
+    with pytest.raises(ParameterError,
+                       match=r"hand 'bad': closing_signs must hold \+1 or -1 for each of the 4 "):
         dataclasses.replace(hand, name="bad", closing_u=None, closing_signs=(1.0, 1.0, 1.0))
 
 

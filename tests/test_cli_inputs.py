@@ -249,7 +249,7 @@ def test_readme_loops_json_matches_real_output(tmp_path):
 def test_replay_camera_frames_the_object():
     """The HTML replay's camera looks at the object's bounding-box centre from 3 bounding
     radii away (the cup: about 0.3 m, not Meshcat's default of about 1 m)."""
-    from topo_drake.replay import CAMERA_DISTANCE, camera_pose
+    from topo_drake.replay.html import CAMERA_DISTANCE, camera_pose
 
     v = np.asarray(get_mesh("cup").vertices)
     camera, target = camera_pose(v)

@@ -5,5 +5,6 @@ Modules, in the order data flows: ``scenario`` (the typed cell scenario), ``stat
 models on a MultibodyPlant, the object's stable pose, cameras, PD actuators),
 ``perception`` (depth -> world points -> table removal), ``reach`` (planning model and IK),
 ``motion`` (OMPL joint paths, straight segments, Toppra), ``execute`` (the pick in physics),
-``pick`` (the pipeline), ``command`` (the CLI).
+``grasps`` (pre-grasp poses, pre-shapes and the table for the hand), ``results``
+(what a pick did), ``pick`` (the pipeline), ``command`` (the CLI).
 """

@@ -17,187 +17,29 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform
 
+from topo_drake.cell.grasps import (
+    FREE_END,
+    approach_blocked,
+    load_object_mesh,
+    open_preshape,
+    pregrasp_pose,
+    slab_mesh,
+    table_slab,
+)
+from topo_drake.cell.results import STAGES, Attempt, PickResult
 from topo_drake.errors import TopoDrakeError
 
-#: The last metres of the straight final approach are not checked against the seen object:
-#: the hypothesis' palm pose is the auto-grasp's, in contact.
-FREE_END = 0.01
 #: Where the recording's viewer looks from and at (m, world): the table in front of the iiwa.
 VIEWER_CAMERA = np.array([1.25, -0.95, 0.75])
 VIEWER_TARGET = np.array([0.5, 0.0, 0.2])
-STAGES = ("scene", "perception", "loops", "hypotheses", "reachability", "planning", "execution")
 
 
 class UnreachableError(TopoDrakeError):
     """No grasp hypothesis is reachable by the arm (the object is outside its workspace)."""
-
-
-@dataclass
-class Attempt:
-    """One hand hypothesis in the cell: its rank (by max Gauss linking), the hand pipeline's
-    loop, segment, palm pose and u, and what each stage made of it."""
-
-    rank: int
-    loop: int
-    segment: int
-    max_gauss_linking: float
-    pose: list
-    u: list
-    reachable: bool = False
-    reason: str = ""
-    ik_pregrasp: dict = field(default_factory=dict)
-    ik_grasp: dict = field(default_factory=dict)
-    planned: bool = False
-    plan: dict = field(default_factory=dict)
-    executed: bool = False
-    execution: dict = field(default_factory=dict)
-    lifted: bool = False
-
-    def to_dict(self) -> dict:
-        from dataclasses import asdict
-
-        return asdict(self)
-
-
-@dataclass
-class PickResult:
-    """Everything one pick did (JSON via ``to_dict``)."""
-
-    object: str
-    scenario: dict
-    seed: int
-    views: list
-    object_pose: list
-    cloud: dict
-    loops: list
-    attempts: list
-    success: bool
-    seconds: dict
-    picked: int | None = None
-
-    def counts(self) -> dict:
-        a = self.attempts
-        return {
-            "hypotheses": len(a),
-            "reachable": sum(x.reachable for x in a),
-            "planned": sum(x.planned for x in a),
-            "executed": sum(x.executed for x in a),
-            "lifted": sum(x.lifted for x in a),
-        }
-
-    def table_row(self) -> dict:
-        row = {"object": self.object, "seed": self.seed, **self.counts()}
-        for s in STAGES:
-            row[f"{s} (s)"] = round(self.seconds.get(s, 0.0), 2)
-        row["total (s)"] = round(self.seconds.get("total", 0.0), 2)
-        return row
-
-    def to_dict(self) -> dict:
-        return {
-            "object": self.object,
-            "scenario": self.scenario,
-            "seed": self.seed,
-            "views": self.views,
-            "object_pose": self.object_pose,
-            "cloud": self.cloud,
-            "loops": self.loops,
-            "success": self.success,
-            "picked": self.picked,
-            "summary": self.counts(),
-            "seconds": self.seconds,
-            "attempts": [a.to_dict() for a in self.attempts],
-        }
-
-
-def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03):
-    """Box vertices (8,3) of the table under the points: their x-y extent plus ``margin``,
-    from the fitted table plane's height down by ``thickness`` (m)."""
-    lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
-    centre = points.mean(axis=0)
-    top = -(plane[0] * centre[0] + plane[1] * centre[1] + plane[3]) / plane[2]
-    return np.array(
-        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (top - thickness, top)]
-    )
-
-
-def _slab_mesh(vertices):
-    import trimesh
-
-    return trimesh.Trimesh(vertices, trimesh.convex.convex_hull(vertices).faces)
-
-
-def load_object_mesh(source: str, scale: float = 1.0):
-    """(name, trimesh) of a built-in object or a mesh file, scaled about its origin.
-
-    InputError for an unknown name, a missing file or a file that holds no surface."""
-    from pathlib import Path
-
-    import trimesh
-
-    from topo_drake import objects
-    from topo_drake.errors import InputError, ParameterError
-
-    if not (np.isfinite(scale) and scale > 0):
-        raise ParameterError(f"--scale must be a positive finite factor, got {scale}")
-    path = Path(source)
-    if str(source) in objects.OBJECTS and not path.exists():
-        mesh, name = objects.get_mesh(str(source)), str(source)
-    elif path.is_file():
-        try:
-            mesh = trimesh.load(path, force="mesh")
-        except Exception as exc:  # every reader's own failure becomes one line
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise InputError(f"cannot read {source}: {first}") from None
-        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
-            raise InputError(f"{source} holds no surface (pick needs a mesh: the object is simulated)")
-        name = path.stem
-    else:
-        raise InputError(
-            f"'{source}' is neither a mesh file nor a built-in object "
-            f"(built-in: {', '.join(objects.object_names())})"
-        )
-    if scale != 1.0:
-        mesh.apply_scale(scale)
-    return name, mesh
-
-
-def pregrasp_pose(X_grasp: RigidTransform, hand, standoff: float) -> RigidTransform:
-    """The grasp palm pose moved back ``standoff`` (m) along the palm's approach axis."""
-    axis = X_grasp.rotation().matrix() @ hand.approach_axis_P
-    return RigidTransform(X_grasp.rotation(), X_grasp.translation() - standoff * axis)
-
-
-def open_preshape(hand, u_grasp) -> np.ndarray:
-    """The approach pre-shape: the closing coordinates fully open (``Hand.open_limit``; Barrett:
-    the fingers straight along the approach axis, so that the bar the loop runs around can pass
-    between them on a straight approach), the others (Barrett: spread) as in the hypothesis."""
-    u = np.asarray(u_grasp, float).copy()
-    for k in hand.closing_u:
-        u[k] = hand.open_limit(k)
-    return u
-
-
-def approach_blocked(model, waypoints, u, clearance: float, resolution: float, free_end: float):
-    """The fraction of the straight approach (joint waypoints (k,7), hand at u) where the
-    robot first comes closer than ``clearance`` to the table or the perceived object, or None.
-    The last ``free_end`` fraction is not checked (the grasp ends in contact)."""
-    W = np.asarray(waypoints, float)
-    n = len(W) - 1
-    for i in range(n):
-        a, b = W[i], W[i + 1]
-        m = max(1, int(np.ceil(np.abs(b - a).max() / resolution)))
-        for t in np.arange(0, m) / m:
-            f = (i + t) / n
-            if f > 1.0 - free_end:
-                return None
-            if model.min_distance(a + (b - a) * t, u, cap=clearance) < clearance:
-                return float(f)
-    return None
 
 
 class _Bar:
@@ -317,7 +159,7 @@ def pick(
     seen_pieces = convex_decomposition(surface, vhacd)
     import trimesh
 
-    combined = trimesh.util.concatenate([surface, _slab_mesh(slab)])
+    combined = trimesh.util.concatenate([surface, slab_mesh(slab)])
     decomposition = ConvexDecomposition(
         pieces=list(seen_pieces.pieces) + [slab],
         key=seen_pieces.key + "+table",

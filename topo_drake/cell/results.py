@@ -1,0 +1,83 @@
+"""What a pick did: one ``Attempt`` per hand hypothesis and the ``PickResult`` (JSON via
+``to_dict``), with the stage names the timings use."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+STAGES = ("scene", "perception", "loops", "hypotheses", "reachability", "planning", "execution")
+
+
+@dataclass
+class Attempt:
+    """One hand hypothesis in the cell: its rank (by max Gauss linking), the hand pipeline's
+    loop, segment, palm pose and u, and what each stage made of it."""
+
+    rank: int
+    loop: int
+    segment: int
+    max_gauss_linking: float
+    pose: list
+    u: list
+    reachable: bool = False
+    reason: str = ""
+    ik_pregrasp: dict = field(default_factory=dict)
+    ik_grasp: dict = field(default_factory=dict)
+    planned: bool = False
+    plan: dict = field(default_factory=dict)
+    executed: bool = False
+    execution: dict = field(default_factory=dict)
+    lifted: bool = False
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class PickResult:
+    """Everything one pick did (JSON via ``to_dict``)."""
+
+    object: str
+    scenario: dict
+    seed: int
+    views: list
+    object_pose: list
+    cloud: dict
+    loops: list
+    attempts: list
+    success: bool
+    seconds: dict
+    picked: int | None = None
+
+    def counts(self) -> dict:
+        a = self.attempts
+        return {
+            "hypotheses": len(a),
+            "reachable": sum(x.reachable for x in a),
+            "planned": sum(x.planned for x in a),
+            "executed": sum(x.executed for x in a),
+            "lifted": sum(x.lifted for x in a),
+        }
+
+    def table_row(self) -> dict:
+        row = {"object": self.object, "seed": self.seed, **self.counts()}
+        for s in STAGES:
+            row[f"{s} (s)"] = round(self.seconds.get(s, 0.0), 2)
+        row["total (s)"] = round(self.seconds.get("total", 0.0), 2)
+        return row
+
+    def to_dict(self) -> dict:
+        return {
+            "object": self.object,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "views": self.views,
+            "object_pose": self.object_pose,
+            "cloud": self.cloud,
+            "loops": self.loops,
+            "success": self.success,
+            "picked": self.picked,
+            "summary": self.counts(),
+            "seconds": self.seconds,
+            "attempts": [a.to_dict() for a in self.attempts],
+        }

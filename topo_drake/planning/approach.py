@@ -8,7 +8,7 @@ region ``start.pregrasp_poses``); the grasp controller then starts at the path's
 Drake's signed distance with a clearance margin (``HandClearance``), motions are checked at
 5 mm / 2 degrees or finer with clearance-certified skipping (``HandClearance.motion_free``),
 OMPL's generator is seeded from the seed (same seed, same path), and each query has a time
-budget and a deterministic budget of distance checks.
+budget (CPU seconds of this process) and a deterministic budget of distance checks.
 """
 
 from __future__ import annotations
@@ -33,12 +33,12 @@ from topo_drake.planning.start import (
 from topo_drake.planning.straight_line import straight_line_obstruction
 from topo_drake.poses import pose_arrays
 
-DEFAULT_TIME_BUDGET = 2.0  # s per approach query
+DEFAULT_TIME_BUDGET = 2.0  # CPU s per approach query
 MAX_GOALS = 8  # collision-free pre-grasp poses handed to the planner (in preference order)
 MAX_SPHERE_STARTS = 6  # collision-free sphere starts handed to the planner
 #: Signed-distance queries the planner may spend per second of budget: a deterministic limit that
 #: binds before the wall clock on an unloaded machine (~0.3 ms a query), so that the same seed
-#: gives the same outcome; the wall-clock budget stays as the hard limit.
+#: gives the same outcome; the CPU-time budget (``ompl_solver.budget_clock``) stays as the hard limit.
 CHECKS_PER_SECOND = 1500
 HEURISTIC_BUDGET_SHARE = 0.5  # of the time budget for the heuristic start before sphere starts
 
@@ -170,6 +170,7 @@ def plan_approach(
     """
     check_planner_parameters(planner, time_budget, clearance, resolution)
     t0 = time.perf_counter()
+    deadline = ompl_solver.budget_clock() + time_budget
     checker = checker or HandClearance(system, clearance, resolution)
     q_before = checker.evaluations
     starts, goals = _as_pose_list(start), _as_pose_list(goal)
@@ -197,12 +198,11 @@ def plan_approach(
     goals = [g for g in goals if checker.valid(*g)]
     if not goals:
         return result(False, "no collision-free pre-grasp pose")
-    deadline = t0 + time_budget
     for s in starts:
         for g in goals:
             if checker.motion_free(*s, *g):
                 return result(True, path=[s, g], method="direct", s=s, g=g)
-            if time.perf_counter() > deadline:
+            if ompl_solver.budget_clock() > deadline:
                 return result(
                     False, f"the straight motions used up the {time_budget:g} s budget", method="direct"
                 )
@@ -250,6 +250,7 @@ def rrt_approach(
     """
     check_planner_parameters(planner, time_budget, clearance, resolution)
     t0 = time.perf_counter()
+    c0 = ompl_solver.budget_clock()
     scene, hand = system.scene, system.scene.hand
     checker = checker_for(system, clearance, resolution)
     queries0 = checker.evaluations
@@ -285,7 +286,7 @@ def rrt_approach(
         )
         if first.ok:
             return finish(first)
-    remaining = time_budget - (time.perf_counter() - t0)
+    remaining = time_budget - (ompl_solver.budget_clock() - c0)
     candidates = itertools.chain(
         goal_start_poses(target, goals, hand), sphere_start_poses(target, R0, hand, seed)
     )

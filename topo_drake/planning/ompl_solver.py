@@ -30,6 +30,12 @@ PLANNERS.register("rrtstar", "ompl.geometric:RRTstar")
 _OMPL_STATE = {"verbose": False, "used": False, "guard": False}
 
 
+
+def budget_clock() -> float:
+    """The clock of the planners' time budgets: this process's CPU seconds, so that a busy
+    machine (other processes on the cores) does not cut a search short."""
+    return time.process_time()
+
 def configure_ompl_output(verbose: bool = False) -> None:
     """OMPL's console output: its log lines and the bindings' exit-time leak warnings.
 
@@ -121,7 +127,7 @@ def planning_bounds(checker, poses, pad: float = BOUNDS_PAD) -> tuple[np.ndarray
 
 
 def solve(checker, starts, goals, planner: str, deadline: float, query_limit: int, seed: int):
-    """Run the OMPL planner until a path, ``time.perf_counter() > deadline`` or
+    """Run the OMPL planner until a path, ``budget_clock() > deadline`` or
     ``checker.evaluations >= query_limit`` (cache hits count: the outcome does not depend on
     what earlier queries cached).
 
@@ -136,7 +142,7 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
     import ompl.base as ob
     import ompl.geometric as og
 
-    if time.perf_counter() >= deadline or checker.evaluations >= query_limit:
+    if budget_clock() >= deadline or checker.evaluations >= query_limit:
         return None
     _OMPL_STATE["used"] = True
     if not _OMPL_STATE["guard"]:
@@ -180,7 +186,7 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
     algo.setProblemDefinition(pdef)
     algo.setup()
     stop = ob.PlannerTerminationCondition(
-        lambda: checker.evaluations >= query_limit or time.perf_counter() >= deadline
+        lambda: checker.evaluations >= query_limit or budget_clock() >= deadline
     )
     algo.solve(stop)
     if not pdef.hasExactSolution():

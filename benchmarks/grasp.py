@@ -43,8 +43,9 @@ def main() -> None:
     totals, per_hyp, results = [], [], None
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        results = generate_grasp_hypotheses(cloud.points, loops, mesh=cloud.mesh, workers=args.workers,
-                                            controller=args.controller)
+        results = generate_grasp_hypotheses(
+            cloud.points, loops, mesh=cloud.mesh, workers=args.workers, controller=args.controller
+        )
         totals.append(time.perf_counter() - t0)
         per_hyp.extend(h.seconds for h in results.hypotheses)
     iters = [h.iterations for h in results.hypotheses]
@@ -69,8 +70,10 @@ def main() -> None:
     t_sd = (time.perf_counter() - t0) / n
 
     s = results.summary()
-    print(f"object {args.object}: {s['start_poses']} start poses, {s['hypotheses']} hypotheses, "
-          f"GLI>=0.75 {100 * s['gli>=0.75']:.0f} %, GLI>=1.0 {100 * s['gli>=1.0']:.0f} %")
+    print(
+        f"object {args.object}: {s['start_poses']} start poses, {s['hypotheses']} hypotheses, "
+        f"GLI>=0.75 {100 * s['gli>=0.75']:.0f} %, GLI>=1.0 {100 * s['gli>=1.0']:.0f} %"
+    )
     print("| measure | median | target |")
     print("|---|---|---|")
     print(f"| seconds per hypothesis ({args.workers} workers) | {np.median(per_hyp):.3f} s | <= 0.5 s |")
@@ -78,8 +81,10 @@ def main() -> None:
     print(f"| control iterations per hypothesis | {np.median(iters):.0f} | |")
     print(f"| reference: one task-map evaluation | {1e3 * t_map:.3f} ms | |")
     print(f"| reference: one bare signed-distance query | {1e3 * t_sd:.3f} ms | |")
-    print(f"| seconds per hypothesis / (iterations x task-map time) | "
-          f"{np.median(per_hyp) / (np.median(iters) * t_map):.2f} | |")
+    print(
+        f"| seconds per hypothesis / (iterations x task-map time) | "
+        f"{np.median(per_hyp) / (np.median(iters) * t_map):.2f} | |"
+    )
 
 
 if __name__ == "__main__":

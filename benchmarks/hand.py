@@ -73,12 +73,16 @@ def _pairs_at(scene: HandScene, X, u, max_distance: float) -> int:
     return len(scene.signed_distance(max_distance).links)
 
 
-def query_benchmarks(repeats: int, poses_per_case: int = 8, vhacd: dict | None = None) -> list[tuple[str, float, float | None]]:
+def query_benchmarks(
+    repeats: int, poses_per_case: int = 8, vhacd: dict | None = None
+) -> list[tuple[str, float, float | None]]:
     """Rows (name, median seconds, target seconds or None); vhacd: V-HACD overrides."""
     t0 = time.perf_counter()
     scene = HandScene(objects.get_mesh("torus"), vhacd=vhacd)
-    print(f"scene build {time.perf_counter() - t0:.2f} s, {len(scene.decomposition.pieces)} convex pieces "
-          f"(cache: {scene.decomposition.from_cache})")
+    print(
+        f"scene build {time.perf_counter() - t0:.2f} s, {len(scene.decomposition.pieces)} convex pieces "
+        f"(cache: {scene.decomposition.from_cache})"
+    )
     plant, ctx = scene.plant, scene.plant_context
     q0 = plant.GetPositions(ctx).copy()
     frame = plant.GetFrameByName("f1_tip")
@@ -90,10 +94,18 @@ def query_benchmarks(repeats: int, poses_per_case: int = 8, vhacd: dict | None =
         plant.SetPositions(ctx, q0)
         plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, frame, p, world, world)
 
-    rows = [("reference: SetPositions + 1 CalcJacobianTranslationalVelocity", median_seconds(reference, repeats), None)]
-    cases = {"free space (> 5 cm)": find_poses(scene, 0.05, np.inf, poses_per_case, 1),
-             "near contact (2-8 mm)": find_poses(scene, 0.002, 0.008, poses_per_case, 2),
-             "penetrating (-5..0 mm)": find_poses(scene, -0.005, 0.0, poses_per_case, 3)}
+    rows = [
+        (
+            "reference: SetPositions + 1 CalcJacobianTranslationalVelocity",
+            median_seconds(reference, repeats),
+            None,
+        )
+    ]
+    cases = {
+        "free space (> 5 cm)": find_poses(scene, 0.05, np.inf, poses_per_case, 1),
+        "near contact (2-8 mm)": find_poses(scene, 0.002, 0.008, poses_per_case, 2),
+        "penetrating (-5..0 mm)": find_poses(scene, -0.005, 0.0, poses_per_case, 3),
+    }
     qs = {name: [scene.q_from(X, u) for X, u in ps] for name, ps in cases.items()}
     for name, ps in cases.items():
         k = np.mean([_pairs_at(scene, X, u, 0.01) for X, u in ps])
@@ -106,8 +118,12 @@ def query_benchmarks(repeats: int, poses_per_case: int = 8, vhacd: dict | None =
             scene.signed_distance(0.01)
 
         rows.append((f"step, {name}, {k:.1f} link pairs", median_seconds(step, repeats), 1e-3))
-    for name, md, target in (("near contact (2-8 mm)", 0.01, 0.35e-3), ("near contact (2-8 mm)", 0.02, None),
-                             ("free space (> 5 cm)", 0.01, None), ("penetrating (-5..0 mm)", 0.01, None)):
+    for name, md, target in (
+        ("near contact (2-8 mm)", 0.01, 0.35e-3),
+        ("near contact (2-8 mm)", 0.02, None),
+        ("free space (> 5 cm)", 0.01, None),
+        ("penetrating (-5..0 mm)", 0.01, None),
+    ):
         q_list = qs[name]
 
         def combined(i=0, q_list=q_list, md=md):
@@ -128,7 +144,9 @@ def query_benchmarks(repeats: int, poses_per_case: int = 8, vhacd: dict | None =
         tag = f"{name}, {md * 100:.0f} cm"
         rows.append((f"task_kinematics, {tag}", median_seconds(combined, repeats), target))
         rows.append((f"  4 separate calls, {tag}", median_seconds(separate, repeats), None))
-        rows.append((f"  of which Drake's raw signed-distance query", median_seconds(raw_query, repeats), None))
+        rows.append(
+            ("  of which Drake's raw signed-distance query", median_seconds(raw_query, repeats), None)
+        )
     q_near = qs["near contact (2-8 mm)"]
     rng = np.random.default_rng(0)
     dps = rng.normal(size=(16, scene.hand.n_tangent))
@@ -139,8 +157,15 @@ def query_benchmarks(repeats: int, poses_per_case: int = 8, vhacd: dict | None =
         scene.q_from(pose, u)
 
     rows.append(("pose_u_from + integrate + q_from", median_seconds(round_trip, repeats), None))
-    rows.append(("integrate_q", median_seconds(lambda i=0: scene.integrate_q(q_near[i % len(q_near)], dps[i % 16], 0.01),
-                                               repeats), None))
+    rows.append(
+        (
+            "integrate_q",
+            median_seconds(
+                lambda i=0: scene.integrate_q(q_near[i % len(q_near)], dps[i % 16], 0.01), repeats
+            ),
+            None,
+        )
+    )
     return rows
 
 
@@ -226,16 +251,29 @@ def vhacd_study(names, objs, reps: int = 200) -> list[dict]:
             err = scene.object_distance_to_points(P) - truth
             t10, k10 = _raw_query_seconds(scene, qs, 0.01, reps)
             t20, k20 = _raw_query_seconds(scene, qs, 0.02, reps)
-            row = {"object": obj, "setting": name, "pieces": len(dec.pieces),
-                   "vertices": int(sum(len(p) for p in dec.pieces)), "vhacd_s": secs,
-                   "err_max_mm": 1e3 * np.abs(err).max(), "err_p99_mm": 1e3 * np.quantile(np.abs(err), 0.99),
-                   "bulge_mm": -1e3 * err.min(), "gap_mm": 1e3 * err.max(),
-                   "query_1cm_us": 1e6 * t10, "pairs_1cm": k10, "query_2cm_us": 1e6 * t20, "pairs_2cm": k20}
+            row = {
+                "object": obj,
+                "setting": name,
+                "pieces": len(dec.pieces),
+                "vertices": int(sum(len(p) for p in dec.pieces)),
+                "vhacd_s": secs,
+                "err_max_mm": 1e3 * np.abs(err).max(),
+                "err_p99_mm": 1e3 * np.quantile(np.abs(err), 0.99),
+                "bulge_mm": -1e3 * err.min(),
+                "gap_mm": 1e3 * err.max(),
+                "query_1cm_us": 1e6 * t10,
+                "pairs_1cm": k10,
+                "query_2cm_us": 1e6 * t20,
+                "pairs_2cm": k20,
+            }
             rows.append(row)
-            print(f"{obj:<8} {name:<24} {row['pieces']:>4} pieces {secs:>6.1f} s  err max {row['err_max_mm']:.2f} "
-                  f"p99 {row['err_p99_mm']:.2f} mm (bulge {row['bulge_mm']:.2f}, gap {row['gap_mm']:.2f})  "
-                  f"query 1 cm {row['query_1cm_us']:.0f} us / {k10:.1f} pairs, 2 cm {row['query_2cm_us']:.0f} us / "
-                  f"{k20:.1f} pairs", flush=True)
+            print(
+                f"{obj:<8} {name:<24} {row['pieces']:>4} pieces {secs:>6.1f} s  err max {row['err_max_mm']:.2f} "
+                f"p99 {row['err_p99_mm']:.2f} mm (bulge {row['bulge_mm']:.2f}, gap {row['gap_mm']:.2f})  "
+                f"query 1 cm {row['query_1cm_us']:.0f} us / {k10:.1f} pairs, 2 cm {row['query_2cm_us']:.0f} us / "
+                f"{k20:.1f} pairs",
+                flush=True,
+            )
     return rows
 
 
@@ -245,7 +283,9 @@ def main() -> None:
     ap.add_argument("--vhacd", action="store_true", help="measure convex-decomposition settings instead")
     ap.add_argument("--objects", default="torus,cup,ycb_mug")
     ap.add_argument("--settings", default="all", help="comma-separated VHACD_SETTINGS names, or all")
-    ap.add_argument("--vhacd-params", default=None, help='V-HACD overrides as JSON, e.g. \'{"maxConvexHulls": 64}\'')
+    ap.add_argument(
+        "--vhacd-params", default=None, help="V-HACD overrides as JSON, e.g. '{\"maxConvexHulls\": 64}'"
+    )
     args = ap.parse_args()
     if args.vhacd:
         names = list(VHACD_SETTINGS) if args.settings == "all" else args.settings.split(",")
@@ -253,7 +293,9 @@ def main() -> None:
         return
     import json
 
-    print_rows(query_benchmarks(args.repeats, vhacd=json.loads(args.vhacd_params) if args.vhacd_params else None))
+    print_rows(
+        query_benchmarks(args.repeats, vhacd=json.loads(args.vhacd_params) if args.vhacd_params else None)
+    )
 
 
 if __name__ == "__main__":

@@ -141,15 +141,26 @@ def small_cases(seed: int = 0):
     return [
         ("winding_number_gradient (2, 8, 2)", lambda: winding_number_gradient(uv, _what=what), 40e-6),
         ("winding_number (2, 8, 2)", lambda: winding_number(uv), None),
-        ("projected_winding (2, 8, 3), basis, gradient",
-         lambda: projected_winding(curves, origin, normal, basis, return_gradient=True), 60e-6),
+        (
+            "projected_winding (2, 8, 3), basis, gradient",
+            lambda: projected_winding(curves, origin, normal, basis, return_gradient=True),
+            60e-6,
+        ),
         ("projected_winding (2, 8, 3), no basis", lambda: projected_winding(curves, origin, normal), None),
-        *[(f"gauss_linking_many (2, 8, 3) x loop {m}",
-           lambda lp=lp: gauss_linking_many(curves, lp, closed_a=False, closed_b=True), None)
-          for m, lp in loops.items()],
+        *[
+            (
+                f"gauss_linking_many (2, 8, 3) x loop {m}",
+                lambda lp=lp: gauss_linking_many(curves, lp, closed_a=False, closed_b=True),
+                None,
+            )
+            for m, lp in loops.items()
+        ],
         ("gauss_linking (8, 3) x loop 25", lambda: gauss_linking(curves[0], loops[25], False, True), None),
-        ("gauss_linking_gradient (8, 3) x loop 25",
-         lambda: gauss_linking_gradient(curves[0], loops[25], False, True), None),
+        (
+            "gauss_linking_gradient (8, 3) x loop 25",
+            lambda: gauss_linking_gradient(curves[0], loops[25], False, True),
+            None,
+        ),
     ]
 
 
@@ -163,14 +174,29 @@ def small_rows(rounds: int):
         fns[name + " [general]"] = (fn, True)
     med = per_call(fns, rounds)
     ref = med["ref"]
-    rows = [(f"reference: one np.arctan2 on 16 elements ({rounds} calls)",
-             f"{ref * 1e6:.2f} us", "-", "ratio 1", "-", "-")]
+    rows = [
+        (
+            f"reference: one np.arctan2 on 16 elements ({rounds} calls)",
+            f"{ref * 1e6:.2f} us",
+            "-",
+            "ratio 1",
+            "-",
+            "-",
+        )
+    ]
     for name, _, target in cases:
         fast, gen = med[name], med[name + " [general]"]
         met = "-" if target is None else ("yes" if fast <= target else "NO")
-        rows.append((name, f"{fast * 1e6:.1f} us", f"general {gen * 1e6:.1f} us",
-                     f"ratio {fast / ref:.1f} (general {gen / ref:.1f}; x{gen / fast:.1f})",
-                     "-" if target is None else f"<= {target * 1e6:.0f} us", met))
+        rows.append(
+            (
+                name,
+                f"{fast * 1e6:.1f} us",
+                f"general {gen * 1e6:.1f} us",
+                f"ratio {fast / ref:.1f} (general {gen / ref:.1f}; x{gen / fast:.1f})",
+                "-" if target is None else f"<= {target * 1e6:.0f} us",
+                met,
+            )
+        )
     return rows
 
 
@@ -191,31 +217,62 @@ def main() -> None:
     pairs = len(a) * len(b)
     wall, cpu, lk = timed(lambda: gauss_linking(a, b, True, True), args.repeats)
     rate_wall, rate_cpu = pairs / wall, pairs / cpu
-    rows.append((f"gauss_linking, {len(a)} x {len(b)} segments (Lk = {lk:+.12f})",
-                 f"{wall * 1e3:.1f} ms", f"{cpu * 1e3:.1f} ms",
-                 f"{rate_cpu:.3g} pairs/s (wall {rate_wall:.3g})", ">= 1e7 pairs/s",
-                 "yes" if rate_cpu >= 1e7 else "NO"))
+    rows.append(
+        (
+            f"gauss_linking, {len(a)} x {len(b)} segments (Lk = {lk:+.12f})",
+            f"{wall * 1e3:.1f} ms",
+            f"{cpu * 1e3:.1f} ms",
+            f"{rate_cpu:.3g} pairs/s (wall {rate_wall:.3g})",
+            ">= 1e7 pairs/s",
+            "yes" if rate_cpu >= 1e7 else "NO",
+        )
+    )
     for n in (16, 128):  # small problems: per-call overhead
         sa, sb = linked_polygons(n, seed=1)
         w_s, c_s, _ = timed(lambda sa=sa, sb=sb: gauss_linking(sa, sb, True, True), args.repeats * 5)
-        rows.append((f"gauss_linking, {n} x {n} segments", f"{w_s * 1e3:.3f} ms",
-                     f"{c_s * 1e3:.3f} ms", f"{n * n / c_s:.3g} pairs/s", "-", "-"))
+        rows.append(
+            (
+                f"gauss_linking, {n} x {n} segments",
+                f"{w_s * 1e3:.3f} ms",
+                f"{c_s * 1e3:.3f} ms",
+                f"{n * n / c_s:.3g} pairs/s",
+                "-",
+                "-",
+            )
+        )
 
     qa, qb = linked_polygons(40, seed=2)
     k = args.quad_pairs
     wq, cq, _ = timed(lambda: quadrature_pairs(qa, qb, k), max(1, args.repeats // 3))
     q_rate = k / cq
-    rows.append((f"reference: scipy dblquad, {k} segment pairs", f"{wq * 1e3:.1f} ms",
-                 f"{cq * 1e3:.1f} ms", f"{q_rate:.3g} pairs/s", "-", "-"))
-    rows.append(("speed-up closed form / quadrature (per pair, CPU)", "", "",
-                 f"{rate_cpu / q_rate:.3g} x", "-", "-"))
+    rows.append(
+        (
+            f"reference: scipy dblquad, {k} segment pairs",
+            f"{wq * 1e3:.1f} ms",
+            f"{cq * 1e3:.1f} ms",
+            f"{q_rate:.3g} pairs/s",
+            "-",
+            "-",
+        )
+    )
+    rows.append(
+        ("speed-up closed form / quadrature (per pair, CPU)", "", "", f"{rate_cpu / q_rate:.3g} x", "-", "-")
+    )
 
     t = np.linspace(0.0, 40 * np.pi, 100_000)
     rr = 1.0 + 0.3 * np.sin(7 * t)
     curve = np.stack([rr * np.cos(t), rr * np.sin(t)], axis=1)
     ww, cw, w = timed(lambda: winding_number(curve, (0.0, 0.0)), args.repeats * 3)
-    rows.append((f"winding_number, 1e5-point polyline (w = {w:.6f})", f"{ww * 1e3:.2f} ms",
-                 f"{cw * 1e3:.2f} ms", "-", "<= 5 ms", "yes" if min(ww, cw) <= 5e-3 else "NO"))
+    rows.append(
+        (
+            f"winding_number, 1e5-point polyline (w = {w:.6f})",
+            f"{ww * 1e3:.2f} ms",
+            f"{cw * 1e3:.2f} ms",
+            "-",
+            "<= 5 ms",
+            "yes" if min(ww, cw) <= 5e-3 else "NO",
+        )
+    )
 
     print_table(rows, args.repeats)
 
@@ -224,9 +281,11 @@ def print_table(rows, repeats: int) -> None:
     head = ("case", "median wall", "median CPU", "throughput", "target", "met")
     widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
     line = "  ".join("-" * w for w in widths)
-    print(f"topo_drake.invariants benchmark (1 thread, median of {repeats}+ runs, load average "
-          f"{os.getloadavg()[0]:.2f}; small inputs: per-call wall-clock medians, with the general "
-          "path's in the CPU column)")
+    print(
+        f"topo_drake.invariants benchmark (1 thread, median of {repeats}+ runs, load average "
+        f"{os.getloadavg()[0]:.2f}; small inputs: per-call wall-clock medians, with the general "
+        "path's in the CPU column)"
+    )
     print(line)
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
     print(line)

@@ -42,8 +42,10 @@ def measure(args: list[str]) -> tuple[float, float, int, float]:
         rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
         h, m, s = wall.groups()
         seconds = 3600 * int(h or 0) + 60 * int(m) + float(s)
-        cpu = sum(float(re.search(rf"{k} time \(seconds\): ([\d.]+)", proc.stderr).group(1))
-                  for k in ("User", "System"))
+        cpu = sum(
+            float(re.search(rf"{k} time \(seconds\): ([\d.]+)", proc.stderr).group(1))
+            for k in ("User", "System")
+        )
         return seconds, int(rss.group(1)) / 1e6, proc.returncode, cpu
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
@@ -76,8 +78,9 @@ def same_loops(a: list[dict], b: list[dict]) -> tuple[bool, str]:
     worst_l = max(abs(a[i]["length"] - b[j]["length"]) / b[j]["length"] for i, j in zip(rows, cols))
     flags = all(a[i]["graspable"] == b[j]["graspable"] for i, j in zip(rows, cols))
     ok = worst_d < 0.01 and worst_l < 0.10 and flags
-    return ok, (f"{len(a)} loops, centroids within {worst_d * 1000:.1f} mm, "
-                f"lengths within {100 * worst_l:.1f} %")
+    return ok, (
+        f"{len(a)} loops, centroids within {worst_d * 1000:.1f} mm, lengths within {100 * worst_l:.1f} %"
+    )
 
 
 def main() -> int:
@@ -98,22 +101,37 @@ def main() -> int:
             js = out / f"{name}_{n}.json"
             seconds, gb, code, cpu = measure(["loops", name, "--points", str(n), "--json", str(js)])
             t_s, t_gb = TARGETS[n]
-            row = {"object": name, "points": n, "mode": "downsampled", "seconds": round(seconds, 1),
-                   "CPU s": round(cpu, 1),
-                   "peak GB": round(gb, 2), "target": f"<= {t_s:.0f} s, <= {t_gb:.0f} GB",
-                   "met": code == 0 and seconds <= t_s and gb <= t_gb, "loops": "-"}
+            row = {
+                "object": name,
+                "points": n,
+                "mode": "downsampled",
+                "seconds": round(seconds, 1),
+                "CPU s": round(cpu, 1),
+                "peak GB": round(gb, 2),
+                "target": f"<= {t_s:.0f} s, <= {t_gb:.0f} GB",
+                "met": code == 0 and seconds <= t_s and gb <= t_gb,
+                "loops": "-",
+            }
             if code == 0:
                 row["loops"] = len(loops_of(js))
             rows.append(row)
             print(row, flush=True)
         if not opts.skip_reference:
             ref = out / f"{name}_1000000_full.json"
-            seconds, gb, code, cpu = measure(["loops", name, "--points", "1000000", "--no-downsample",
-                                         "--json", str(ref)])
-            row = {"object": name, "points": 1_000_000, "mode": "full (--no-downsample)",
-                   "seconds": round(seconds, 1), "CPU s": round(cpu, 1), "peak GB": round(gb, 2),
-                   "target": "reference",
-                   "met": code == 0, "loops": "-"}
+            seconds, gb, code, cpu = measure(
+                ["loops", name, "--points", "1000000", "--no-downsample", "--json", str(ref)]
+            )
+            row = {
+                "object": name,
+                "points": 1_000_000,
+                "mode": "full (--no-downsample)",
+                "seconds": round(seconds, 1),
+                "CPU s": round(cpu, 1),
+                "peak GB": round(gb, 2),
+                "target": "reference",
+                "met": code == 0,
+                "loops": "-",
+            }
             if code == 0:
                 ok, text = same_loops(loops_of(out / f"{name}_1000000.json"), loops_of(ref))
                 row["loops"] = f"{'equal' if ok else 'DIFFERENT'}: {text}"

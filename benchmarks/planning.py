@@ -56,7 +56,7 @@ def one_run(system, surface, targets, seed: int, budget: float):
 
     clear_planning_caches()
     rows, literal = [], []
-    for k, i, tg in targets:
+    for _k, _i, tg in targets:
         q0, _ = initial_configuration(system, tg)
         x0 = system.scene.pose_u_from(q0)[0].translation()
         t = time.perf_counter()
@@ -89,10 +89,14 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         cloud, loops, surface, system, targets = chair_problem(scale, args.seed)
         targets = targets[:: max(1, args.every)]
-        print(f"== chair x{scale:g}: {len(cloud.points)} points, {len(loops.loops)} loops, {len(targets)} segments "
-              f"(setup {time.perf_counter() - t0:.1f} s), RRTConnect, budget {args.budget:g} s, seed {args.seed} ==")
-        print(f"{'run':>4s} {'median s':>9s} {'mean s':>8s} {'max s':>7s} {'line test s':>11s} {'ratio':>7s} "
-              f"{'check s':>9s} {'checks/appr':>11s} {'ratio':>7s}")
+        print(
+            f"== chair x{scale:g}: {len(cloud.points)} points, {len(loops.loops)} loops, {len(targets)} segments "
+            f"(setup {time.perf_counter() - t0:.1f} s), RRTConnect, budget {args.budget:g} s, seed {args.seed} =="
+        )
+        print(
+            f"{'run':>4s} {'median s':>9s} {'mean s':>8s} {'max s':>7s} {'line test s':>11s} {'ratio':>7s} "
+            f"{'check s':>9s} {'checks/appr':>11s} {'ratio':>7s}"
+        )
         medians, runs = [], []
         for r in range(max(1, args.repeats)):
             rows, literal = one_run(system, surface, targets, args.seed, args.budget)
@@ -103,8 +107,10 @@ def main(argv=None) -> int:
             checks = float(np.median([row[3].checks for row in rows]))
             med = float(np.median(t))
             medians.append(med)
-            print(f"{r:4d} {med:9.4f} {t.mean():8.4f} {t.max():7.3f} {t_line:11.5f} {med / t_line:7.1f} "
-                  f"{t_check:9.5f} {checks:11.1f} {med / t_check:7.1f}")
+            print(
+                f"{r:4d} {med:9.4f} {t.mean():8.4f} {t.max():7.3f} {t_line:11.5f} {med / t_line:7.1f} "
+                f"{t_check:9.5f} {checks:11.1f} {med / t_check:7.1f}"
+            )
         rows = runs[-1]
         n = len(rows)
         line_ok = sum(b is None for b, *_ in rows)
@@ -116,21 +122,33 @@ def main(argv=None) -> int:
         med = float(np.median(medians))
         ratio = rrt_ok / max(line_ok, 1)
         share = blocked_ok / len(blocked) if blocked else float("nan")
-        same = all(np.array_equal(np.array(a[3].path_poses), np.array(b[3].path_poses))
-                   for a, b in zip(runs[0], runs[-1]))
-        print(f"median planning time per approach: {med:.4f} s (median of {len(medians)} runs)   "
-              f"target <= 0.5 s: {'ok' if med <= 0.5 else 'MISSED'}")
-        print(f"start poses accepted: straight-line test {line_ok}/{n}, straight hand motion {direct}/{n}, "
-              f"RRT {rrt_ok}/{n}; RRT / straight-line test = {ratio:.2f}x   "
-              f"target >= 1.5x: {'ok' if ratio >= 1.5 else 'MISSED'}; RRT / straight motion = "
-              f"{rrt_ok / max(direct, 1):.2f}x")
-        print(f"  (the paper's literal 30 cm wording accepts {literal_ok}/{n}: RRT / that = "
-              f"{rrt_ok / max(literal_ok, 1):.2f}x)")
-        print(f"straight line blocked: {len(blocked)} segments, {blocked_ok} with a path within 2 s "
-              f"({100 * share:.0f} %)   target >= 95 %: {'ok' if blocked and share >= 0.95 else 'MISSED' if blocked else 'n/a'}")
-        print(f"methods {dict(Counter(res.method or '-' for *_, res in rows))}, starts "
-              f"{dict(Counter(res.start_kind for *_, res in rows if res.ok))}, failures "
-              f"{dict(Counter(res.reason.split(';')[0] for *_, res in rows if not res.ok))}")
+        same = all(
+            np.array_equal(np.array(a[3].path_poses), np.array(b[3].path_poses))
+            for a, b in zip(runs[0], runs[-1])
+        )
+        print(
+            f"median planning time per approach: {med:.4f} s (median of {len(medians)} runs)   "
+            f"target <= 0.5 s: {'ok' if med <= 0.5 else 'MISSED'}"
+        )
+        print(
+            f"start poses accepted: straight-line test {line_ok}/{n}, straight hand motion {direct}/{n}, "
+            f"RRT {rrt_ok}/{n}; RRT / straight-line test = {ratio:.2f}x   "
+            f"target >= 1.5x: {'ok' if ratio >= 1.5 else 'MISSED'}; RRT / straight motion = "
+            f"{rrt_ok / max(direct, 1):.2f}x"
+        )
+        print(
+            f"  (the paper's literal 30 cm wording accepts {literal_ok}/{n}: RRT / that = "
+            f"{rrt_ok / max(literal_ok, 1):.2f}x)"
+        )
+        print(
+            f"straight line blocked: {len(blocked)} segments, {blocked_ok} with a path within 2 s "
+            f"({100 * share:.0f} %)   target >= 95 %: {'ok' if blocked and share >= 0.95 else 'MISSED' if blocked else 'n/a'}"
+        )
+        print(
+            f"methods {dict(Counter(res.method or '-' for *_, res in rows))}, starts "
+            f"{dict(Counter(res.start_kind for *_, res in rows if res.ok))}, failures "
+            f"{dict(Counter(res.reason.split(';')[0] for *_, res in rows if not res.ok))}"
+        )
         print(f"same seed, same paths across runs: {same}\n")
         ok_all &= med <= 0.5 and same
     return 0 if ok_all else 1

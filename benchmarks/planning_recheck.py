@@ -36,8 +36,10 @@ def main(argv=None) -> int:
     results = [rrt_approach(system, tg, surface, seed=args.seed) for _, _, tg in targets]
     free = sum(check.path_free(r.path_poses) for r in results if r.ok)
     planned = sum(r.ok for r in results)
-    print(f"chair, seed {args.seed}: {planned}/{len(results)} segments with a path; {free}/{planned} paths free under "
-          f"the independent 2 mm re-check ({time.perf_counter() - t0:.0f} s)")
+    print(
+        f"chair, seed {args.seed}: {planned}/{len(results)} segments with a path; {free}/{planned} paths free under "
+        f"the independent 2 mm re-check ({time.perf_counter() - t0:.0f} s)"
+    )
     return 0 if free == planned else 1
 
 

@@ -51,8 +51,14 @@ def run_main(*args, cwd=None):
 
 def run_cli(*args, cwd=None, timeout=300):
     """The real console entry point in a subprocess; (exit status, stdout, stderr)."""
-    proc = subprocess.run([sys.executable, "-m", "topo_drake.cli", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "topo_drake.cli", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
     return proc.returncode, proc.stdout, proc.stderr
 
 

@@ -6,19 +6,22 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import torus_points
 
 from topo_drake import __version__
 from topo_drake.cli import main
-
-from conftest import torus_points
 
 HEAVY = ("pydrake", "open3d", "ompl")
 
 
 def run_cli(*args, timeout=300):
     """Run the real console entry point in a subprocess; return (code, stdout, stderr)."""
-    proc = subprocess.run([sys.executable, "-m", "topo_drake.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-m", "topo_drake.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -40,8 +43,10 @@ def test_help_on_every_command(capsys, sub):
 
 
 def test_help_and_loops_do_not_import_heavy_modules():
-    code = ("import sys, topo_drake.cli as c, topo_drake.topology, topo_drake.io, topo_drake.objects; "
-            "c.build_parser(); print(','.join(m for m in %r if m in sys.modules))" % (HEAVY,))
+    code = (
+        "import sys, topo_drake.cli as c, topo_drake.topology, topo_drake.io, topo_drake.objects; "
+        "c.build_parser(); print(','.join(m for m in %r if m in sys.modules))" % (HEAVY,)
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == ""
 
@@ -57,8 +62,18 @@ def test_objects_lists_every_object(capsys):
 
     assert main(["objects"]) == 0
     out = capsys.readouterr().out
-    for name in ["torus", "double_torus", "cup", "chair", "scissors", "toy", "sphere", "box",
-                 "ycb_mug", "ycb_scissors"]:
+    for name in [
+        "torus",
+        "double_torus",
+        "cup",
+        "chair",
+        "scissors",
+        "toy",
+        "sphere",
+        "box",
+        "ycb_mug",
+        "ycb_scissors",
+    ]:
         assert name in object_names()
         assert f"| {name} " in out
 
@@ -106,8 +121,16 @@ def test_unwritable_output_fails_before_work(tmp_path):
 
 def test_loops_json_schema(tmp_path):
     path = tmp_path / "loops.json"
-    code, out, err = run_cli("loops", "torus", "--json", path, "--plot", tmp_path / "l.png",
-                             "--plot-persistence", tmp_path / "p.png")
+    code, out, err = run_cli(
+        "loops",
+        "torus",
+        "--json",
+        path,
+        "--plot",
+        tmp_path / "l.png",
+        "--plot-persistence",
+        tmp_path / "p.png",
+    )
     assert code == 0, err
     data = json.loads(path.read_text())
     assert set(data) >= {"points", "epsilon", "betti", "loops", "seconds"}

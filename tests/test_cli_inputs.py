@@ -33,15 +33,18 @@ def check_refused(folder, args, *fragments, cwd=None):
     return line
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["loops", "x.npy", "--json", "x.npy"], "the JSON output x.npy is the input x.npy"),
-    (["loops", "x.ply", "--plot", "x.ply"], "the plot output x.ply is the input x.ply"),
-    (["loops", "x.npy", "--plot-persistence", "./x.npy"], "is the input"),
-    (["grasp", "x.npy", "--json", "x.npy"], "the JSON output x.npy is the input x.npy"),
-    (["grasp", "x.npy", "--html", "x.npy"], "is the input"),
-    (["grasp", "x.npy", "--out", "."], "contains the input"),
-    (["loops", "x.npy", "--json", "a.json", "--plot", "a.json"], "also another output"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["loops", "x.npy", "--json", "x.npy"], "the JSON output x.npy is the input x.npy"),
+        (["loops", "x.ply", "--plot", "x.ply"], "the plot output x.ply is the input x.ply"),
+        (["loops", "x.npy", "--plot-persistence", "./x.npy"], "is the input"),
+        (["grasp", "x.npy", "--json", "x.npy"], "the JSON output x.npy is the input x.npy"),
+        (["grasp", "x.npy", "--html", "x.npy"], "is the input"),
+        (["grasp", "x.npy", "--out", "."], "contains the input"),
+        (["loops", "x.npy", "--json", "a.json", "--plot", "a.json"], "also another output"),
+    ],
+)
 def test_output_onto_the_input_is_refused(work, args, fragment):
     check_refused(work, args, fragment, cwd=work)
 
@@ -55,8 +58,14 @@ def test_truncated_ascii_ply(work):
     lines = (work / "cup.ply").read_bytes().splitlines(keepends=True)
     end = next(i for i, line in enumerate(lines) if line.startswith(b"end_header"))
     (work / "trunc.ply").write_bytes(b"".join(lines[: end + 1 + 710]))
-    check_refused(work, ["loops", work / "trunc.ply", "--json", work / "o.json"],
-                  "trunc.ply", "truncated", "790 vertices and 1580 faces", "710 lines")
+    check_refused(
+        work,
+        ["loops", work / "trunc.ply", "--json", work / "o.json"],
+        "trunc.ply",
+        "truncated",
+        "790 vertices and 1580 faces",
+        "710 lines",
+    )
 
 
 def test_binary_ply_shorter_than_its_header(work):
@@ -70,8 +79,12 @@ def test_obj_with_vertices_but_no_faces(work):
     text = (work / "cup.obj").read_text()
     kept = [ln + "\n" for ln in text.splitlines() if not ln.startswith("f ")]
     (work / "nofaces.obj").write_text("".join(kept))
-    check_refused(work, ["grasp", work / "nofaces.obj", "--out", work / "out"],
-                  "nofaces.obj", "790 vertices but no faces")
+    check_refused(
+        work,
+        ["grasp", work / "nofaces.obj", "--out", work / "out"],
+        "nofaces.obj",
+        "790 vertices but no faces",
+    )
 
 
 def test_obj_face_beyond_its_vertices(work):
@@ -108,18 +121,45 @@ def test_text_cloud_in_another_encoding(work):
     check_refused(work, ["loops", work / "u16.xyz"], "u16.xyz", "not UTF-8")
 
 
-@pytest.mark.parametrize("name,content,fragment", [
-    ("trunc.pcd", (b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                   b"WIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA ascii\n0 0 0\n1 1 1\n"), "truncated"),
-    ("count.pcd", (b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                   b"WIDTH 10\nHEIGHT 1\nPOINTS 1000000000\nDATA binary\n") + b"\x00" * 120,
-     "inconsistent header"),
-    ("huge.pcd", (b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                  b"WIDTH 4000000000\nHEIGHT 1\nPOINTS 4000000000\nDATA binary\n") + b"\x7f" * 120,
-     "truncated"),
-    ("nofields.pcd", (b"VERSION 0.7\nFIELDS a b\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nWIDTH 2\nHEIGHT 1\n"
-                      b"POINTS 2\nDATA ascii\n1 2\n3 4\n"), "no x y z"),
-])
+@pytest.mark.parametrize(
+    "name,content,fragment",
+    [
+        (
+            "trunc.pcd",
+            (
+                b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                b"WIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA ascii\n0 0 0\n1 1 1\n"
+            ),
+            "truncated",
+        ),
+        (
+            "count.pcd",
+            (
+                b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                b"WIDTH 10\nHEIGHT 1\nPOINTS 1000000000\nDATA binary\n"
+            )
+            + b"\x00" * 120,
+            "inconsistent header",
+        ),
+        (
+            "huge.pcd",
+            (
+                b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                b"WIDTH 4000000000\nHEIGHT 1\nPOINTS 4000000000\nDATA binary\n"
+            )
+            + b"\x7f" * 120,
+            "truncated",
+        ),
+        (
+            "nofields.pcd",
+            (
+                b"VERSION 0.7\nFIELDS a b\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nWIDTH 2\nHEIGHT 1\n"
+                b"POINTS 2\nDATA ascii\n1 2\n3 4\n"
+            ),
+            "no x y z",
+        ),
+    ],
+)
 def test_malformed_pcd_is_one_line_without_library_warnings(work, name, content, fragment):
     (work / name).write_bytes(content)
     line = check_refused(work, ["loops", work / name], name, fragment)
@@ -129,8 +169,10 @@ def test_malformed_pcd_is_one_line_without_library_warnings(work, name, content,
 def test_pcd_with_huge_coordinates_gives_no_runtime_warning(work):
     pts = torus_points(500).astype(np.float32)
     pts[:3] = 3e38
-    header = (b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 500\nHEIGHT 1\n"
-              b"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 500\nDATA binary\n")
+    header = (
+        b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 500\nHEIGHT 1\n"
+        b"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 500\nDATA binary\n"
+    )
     (work / "big.pcd").write_bytes(header + pts.tobytes())
     check_refused(work, ["loops", work / "big.pcd"], "coordinates reach 3e+38 m")
 
@@ -154,24 +196,30 @@ def test_mesh_in_centimetres_is_hinted_and_its_loop_too_wide(work):
     check_refused(work, ["grasp", work / "cup10.obj", "--out", work / "res" / "cup10"], "no graspable loop")
 
 
-@pytest.mark.parametrize("scale,unit,hint", [(100.0, "centimetres", "--scale 0.01"),
-                                             (1000.0, "millimetres", "--scale 0.001")])
+@pytest.mark.parametrize(
+    "scale,unit,hint", [(100.0, "centimetres", "--scale 0.01"), (1000.0, "millimetres", "--scale 0.001")]
+)
 def test_units_hint(work, scale, unit, hint):
     np.save(work / "u.npy", torus_points(800) * scale)
     check_refused(work, ["loops", work / "u.npy"], unit, hint)
 
 
-@pytest.mark.parametrize("args,fragments", [
-    (["loops", "cup", "--noise", "10"], ["--noise 10 is a sigma in metres", "--noise 0.01"]),
-    (["loops", "cup", "--seed", "-5"], ["seed must be a whole number from 0"]),
-    (["loops", "cup", "--points", "1000000000000"], ["--points 1000000000000 would need about", "TB",
-                                                     "available"]),
-    (["loops", "cup", "--points", "1e12"], ["expected a whole number"]),
-    (["loops", "cup", "--epsilon", "-1"], ["positive length", "see topo-drake loops --help"]),
-    (["grasp", "cup", "--workers", "0"], ["positive whole number"]),
-    (["loops", "cup", "--bogus"], ["unrecognized arguments: --bogus"]),
-    (["experiment", "nosuch"], ["invalid choice"]),
-])
+@pytest.mark.parametrize(
+    "args,fragments",
+    [
+        (["loops", "cup", "--noise", "10"], ["--noise 10 is a sigma in metres", "--noise 0.01"]),
+        (["loops", "cup", "--seed", "-5"], ["seed must be a whole number from 0"]),
+        (
+            ["loops", "cup", "--points", "1000000000000"],
+            ["--points 1000000000000 would need about", "TB", "available"],
+        ),
+        (["loops", "cup", "--points", "1e12"], ["expected a whole number"]),
+        (["loops", "cup", "--epsilon", "-1"], ["positive length", "see topo-drake loops --help"]),
+        (["grasp", "cup", "--workers", "0"], ["positive whole number"]),
+        (["loops", "cup", "--bogus"], ["unrecognized arguments: --bogus"]),
+        (["experiment", "nosuch"], ["invalid choice"]),
+    ],
+)
 def test_option_errors_are_one_prefixed_line(work, args, fragments):
     check_refused(work, args, *fragments, cwd=work)
 
@@ -180,8 +228,12 @@ def test_memory_guard_refuses_no_downsample_before_allocating(work, monkeypatch)
     from topo_drake import memory
 
     monkeypatch.setattr(memory, "available_bytes", lambda: 2 * 10**9)
-    check_refused(work, ["loops", "torus", "--points", "300000", "--no-downsample"],
-                  "--points 300000 with --no-downsample would need about 6.6 GB", "2.0 GB are available")
+    check_refused(
+        work,
+        ["loops", "torus", "--points", "300000", "--no-downsample"],
+        "--points 300000 with --no-downsample would need about 6.6 GB",
+        "2.0 GB are available",
+    )
 
 
 def test_builtin_name_is_not_shadowed_by_a_folder(work):

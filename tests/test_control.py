@@ -111,8 +111,11 @@ def test_task_error_follows_eq5():
 @pytest.mark.parametrize("controller", ["diffik", "jt"])
 def test_controller_raises_the_windings_on_a_torus(torus_setup, controller):
     cloud, loops, frames, system = torus_setup
-    sys_ = system if controller == "diffik" else GraspDiagram(cloud.mesh, controller="jt",
-                                                             decomposition=system.scene.decomposition)
+    sys_ = (
+        system
+        if controller == "diffik"
+        else GraspDiagram(cloud.mesh, controller="jt", decomposition=system.scene.decomposition)
+    )
     target = SegmentTarget.from_frames(frames, 5)
     q0, w0 = initial_configuration(sys_, target)
     run = sys_.run(target, q0)
@@ -161,9 +164,11 @@ def test_scenario_sections_configure_the_diagram(tmp_path):
     from topo_drake.collision import convex_decomposition
 
     path = tmp_path / "mine.yaml"
-    path.write_text((resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
-                    + "  controller: {delta: 0.5}\n  stop_rule: {window: 50}\n  planner: {time_budget: 1.5}\n"
-                    "  signed_distance: {collision_distance: 0.008}\n")
+    path.write_text(
+        (resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
+        + "  controller: {delta: 0.5}\n  stop_rule: {window: 50}\n  planner: {time_budget: 1.5}\n"
+        "  signed_distance: {collision_distance: 0.008}\n"
+    )
     mesh = get_mesh("torus")
     system = GraspDiagram(mesh, decomposition=convex_decomposition(mesh), scenario=path)
     params = system.controller.params
@@ -185,9 +190,13 @@ def test_safety_filter_is_the_exact_projection():
         A, d, dp = rng.normal(size=(K, 10)), rng.uniform(0.002, 0.02, K), rng.normal(size=10)
         b = -p.damping * (d - p.clearance) / p.period
         x = ctrl.safe_step(dp, d, A)
-        ref = minimize(lambda z, dp=dp: 0.5 * np.sum((z - dp) ** 2), dp, method="SLSQP",
-                       constraints=[{"type": "ineq", "fun": lambda z, A=A, b=b: A @ z - b}],
-                       options={"ftol": 1e-12, "maxiter": 500}).x
+        ref = minimize(
+            lambda z, dp=dp: 0.5 * np.sum((z - dp) ** 2),
+            dp,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": lambda z, A=A, b=b: A @ z - b}],
+            options={"ftol": 1e-12, "maxiter": 500},
+        ).x
         np.testing.assert_allclose(x, ref, atol=1e-6)
         assert np.all(A @ x >= b - 1e-7)
     free = rng.normal(size=10)

@@ -7,10 +7,16 @@ import numpy as np
 import pytest
 
 from topo_drake import cli
-from topo_drake.errors import ParameterError
 from topo_drake.cli import add_experiment_parser, config_from_args
-from topo_drake.experiments import (EXPERIMENTS, MUG_CAMERA, PAPER, ExperimentConfig,
-                                    partial_view, run_experiment)
+from topo_drake.errors import ParameterError
+from topo_drake.experiments import (
+    EXPERIMENTS,
+    MUG_CAMERA,
+    PAPER,
+    ExperimentConfig,
+    partial_view,
+    run_experiment,
+)
 
 
 def _parser():
@@ -22,8 +28,21 @@ def _parser():
 
 
 def test_parser_registers_the_experiments():
-    args = _parser().parse_args(["experiment", "objects", "--quick", "--approach", "straight", "--seed", "3",
-                                 "--segment-length", "0.05", "--workers", "1"])
+    args = _parser().parse_args(
+        [
+            "experiment",
+            "objects",
+            "--quick",
+            "--approach",
+            "straight",
+            "--seed",
+            "3",
+            "--segment-length",
+            "0.05",
+            "--workers",
+            "1",
+        ]
+    )
     assert args.func.__name__ == "cmd_experiment" and args.name == "objects" and args.out == "results"
     config = config_from_args(args)
     assert config.quick and config.seed == 3 and config.approaches == ("straight",) and config.workers == 1
@@ -42,9 +61,16 @@ def test_bad_experiment_name_exits_2(capsys):
 
 
 def test_paper_numbers_are_the_papers():
-    assert [PAPER["objects"]["loops"][k] for k in ("chair", "scissors", "double_torus", "toy", "cup")] == [7, 2, 2, 1, 1]
-    assert [PAPER["objects"]["start_poses"][k] for k in ("chair", "scissors", "double_torus", "toy", "cup")] == \
-        [165, 15, 15, 38, 16]
+    assert [PAPER["objects"]["loops"][k] for k in ("chair", "scissors", "double_torus", "toy", "cup")] == [
+        7,
+        2,
+        2,
+        1,
+        1,
+    ]
+    assert [
+        PAPER["objects"]["start_poses"][k] for k in ("chair", "scissors", "double_torus", "toy", "cup")
+    ] == [165, 15, 15, 38, 16]
     assert PAPER["real-mug"]["hypotheses"] == 13 and PAPER["real-mug"]["gli>=1.0"] == 9
     assert EXPERIMENTS == ("scale-sweep", "objects", "real-mug")
 
@@ -52,14 +78,21 @@ def test_paper_numbers_are_the_papers():
 def test_configuration_errors_have_one_line_messages():
     from topo_drake.grasp import APPROACHES
 
-    with pytest.raises(ParameterError, match=rf"^unknown approach 'teleport'; choose one of: {', '.join(APPROACHES)}$"):
+    with pytest.raises(
+        ParameterError, match=rf"^unknown approach 'teleport'; choose one of: {', '.join(APPROACHES)}$"
+    ):
         ExperimentConfig(approaches=("teleport",))
     with pytest.raises(ParameterError, match=r"^--min-diameter must be >= 0 metres, got -0.01$"):
         ExperimentConfig(min_diameter=-0.01)
-    with pytest.raises(ParameterError, match=r"^--segment-length must be a positive length in metres, got 0.0$"):
+    with pytest.raises(
+        ParameterError, match=r"^--segment-length must be a positive length in metres, got 0.0$"
+    ):
         ExperimentConfig(segment_length=0.0)
-    with pytest.raises(ParameterError, match=r"^unknown experiment 'fig11'; choose one of: scale-sweep, objects, "
-                                             r"real-mug, all$"):
+    with pytest.raises(
+        ParameterError,
+        match=r"^unknown experiment 'fig11'; choose one of: scale-sweep, objects, "
+        r"real-mug, all$",
+    ):
         run_experiment("fig11")
 
 
@@ -77,8 +110,9 @@ def test_partial_view_sees_the_camera_side_only():
     assert dist.max() < 1e-9
     rays = pts - camera
     length = np.linalg.norm(rays, axis=1)
-    hits, ray_idx = mesh.ray.intersects_location(np.repeat(camera[None], len(pts), 0), rays / length[:, None],
-                                                 multiple_hits=True)[:2]
+    hits, ray_idx = mesh.ray.intersects_location(
+        np.repeat(camera[None], len(pts), 0), rays / length[:, None], multiple_hits=True
+    )[:2]
     first = np.full(len(pts), np.inf)
     np.minimum.at(first, ray_idx, np.linalg.norm(hits - camera, axis=1))
     occluded = first < length - 2e-3  # a surface at least 2 mm before the point

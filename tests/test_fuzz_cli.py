@@ -17,8 +17,13 @@ from cli_run import run_main, snapshot
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-FUZZ = settings(max_examples=70, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=70,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 def _mesh():
@@ -28,14 +33,17 @@ def _mesh():
 def _cloud(n=400):
     rng = np.random.default_rng(0)
     u, v = rng.uniform(0, 2 * np.pi, (2, n))
-    return np.column_stack([(0.08 + 0.025 * np.cos(v)) * np.cos(u), (0.08 + 0.025 * np.cos(v)) * np.sin(u),
-                            0.025 * np.sin(v)])
+    return np.column_stack(
+        [(0.08 + 0.025 * np.cos(v)) * np.cos(u), (0.08 + 0.025 * np.cos(v)) * np.sin(u), 0.025 * np.sin(v)]
+    )
 
 
 def _pcd(points, binary):
-    head = (f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-            f"WIDTH {len(points)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {len(points)}\n"
-            f"DATA {'binary' if binary else 'ascii'}\n").encode()
+    head = (
+        f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        f"WIDTH {len(points)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {len(points)}\n"
+        f"DATA {'binary' if binary else 'ascii'}\n"
+    ).encode()
     if binary:
         return head + points.astype("<f4").tobytes()
     return head + "".join(f"{x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in points).encode()
@@ -70,8 +78,13 @@ def mutated_file(draw):
     """(file name, bytes): a valid file of some format, then one or more mutations."""
     name = draw(st.sampled_from(NAMES))
     data = bytearray(BASE[name])
-    kinds = draw(st.lists(st.sampled_from(["truncate", "flip", "counts", "nonfinite", "empty", "garbage",
-                                           "none"]), min_size=1, max_size=3))
+    kinds = draw(
+        st.lists(
+            st.sampled_from(["truncate", "flip", "counts", "nonfinite", "empty", "garbage", "none"]),
+            min_size=1,
+            max_size=3,
+        )
+    )
     for kind in kinds:
         if kind == "truncate" and data:
             data = data[: draw(st.integers(0, len(data) - 1))]
@@ -85,13 +98,13 @@ def mutated_file(draw):
             if numbers:
                 m = numbers[draw(st.integers(0, len(numbers) - 1))]
                 new = str(draw(st.sampled_from([0, 1, 3, 7, 10**6, 10**9, 2**32 + 5, 10**15]))).encode()
-                data = data[: m.start()] + new + data[m.end():]
+                data = data[: m.start()] + new + data[m.end() :]
         elif kind == "nonfinite":
             text = bytes(data)
             floats = list(re.finditer(rb"-?\d+\.\d+(e-?\d+)?", text[:20000]))
             for m in floats[: draw(st.integers(1, 30))]:
                 tok = draw(st.sampled_from([b"nan", b"inf", b"-inf", b"1e308", b"NaN"]))
-                text = text[: m.start()] + tok + text[m.end():]
+                text = text[: m.start()] + tok + text[m.end() :]
                 break
             data = bytearray(text)
         elif kind == "empty":
@@ -159,8 +172,13 @@ def test_random_bytes_in_every_format(name, data):
         check_run(["loops", path, "--json", folder / "out.json", "--plot", folder / "out.png"], folder)
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 @given(options(), st.sampled_from(["torus", "sphere", "nosuch", "cup.obj", "."]))
 def test_random_options_on_builtin_inputs(opts, source):
     with tempfile.TemporaryDirectory() as d:

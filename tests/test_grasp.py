@@ -22,8 +22,11 @@ SEGMENT = 0.05  # coarse targets keep the CI run short (about 8 per torus loop)
 
 def _strip_times(d):
     if isinstance(d, dict):
-        return {k: _strip_times(v) for k, v in d.items()
-                if k not in ("seconds", "planning_seconds") and not k.startswith("grasp_")}
+        return {
+            k: _strip_times(v)
+            for k, v in d.items()
+            if k not in ("seconds", "planning_seconds") and not k.startswith("grasp_")
+        }
     if isinstance(d, list):
         return [_strip_times(v) for v in d]
     return d
@@ -33,8 +36,13 @@ def _strip_times(d):
 def torus_result():
     cloud = load_points("torus", seed=0)
     loops = find_loops(cloud.points, seed=0)
-    return cloud, loops, generate_grasp_hypotheses(cloud.points, loops, mesh=cloud.mesh, seed=0,
-                                                   workers=1, max_segment_length=SEGMENT)
+    return (
+        cloud,
+        loops,
+        generate_grasp_hypotheses(
+            cloud.points, loops, mesh=cloud.mesh, seed=0, workers=1, max_segment_length=SEGMENT
+        ),
+    )
 
 
 def test_hypotheses_on_torus(torus_result):
@@ -59,14 +67,27 @@ def test_gli_is_reproduced_from_the_json(torus_result, tmp_path):
         got = [gauss_linking(np.array(c), loop, closed_a=False, closed_b=True) for c in h["control_curves"]]
         np.testing.assert_allclose(got, h["gauss_linking"], atol=1e-12)
         assert h["max_gauss_linking"] == pytest.approx(max(got))
-        assert set(h) >= {"loop", "segment", "approach", "accepted", "pose", "u", "control_curves",
-                          "gauss_linking", "max_gauss_linking", "min_distance", "iterations", "seconds"}
+        assert set(h) >= {
+            "loop",
+            "segment",
+            "approach",
+            "accepted",
+            "pose",
+            "u",
+            "control_curves",
+            "gauss_linking",
+            "max_gauss_linking",
+            "min_distance",
+            "iterations",
+            "seconds",
+        }
 
 
 def test_same_seed_same_json_in_parallel(torus_result):
     cloud, loops, result = torus_result
-    again = generate_grasp_hypotheses(cloud.points, loops, mesh=cloud.mesh, seed=0, workers=2,
-                                      max_segment_length=SEGMENT)
+    again = generate_grasp_hypotheses(
+        cloud.points, loops, mesh=cloud.mesh, seed=0, workers=2, max_segment_length=SEGMENT
+    )
     assert _strip_times(again.to_dict()) == _strip_times(result.to_dict())
 
 
@@ -97,10 +118,28 @@ def test_no_graspable_loop_is_a_clear_error():
 
 def test_cli_grasp_writes_json_and_figures(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "topo_drake.cli", "grasp", "torus", "--points", "1500",
-                           "--out", str(out), "--json", str(tmp_path / "g.json"), "--workers", "2",
-                           "--segment-length", "0.08"],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "topo_drake.cli",
+            "grasp",
+            "torus",
+            "--points",
+            "1500",
+            "--out",
+            str(out),
+            "--json",
+            str(tmp_path / "g.json"),
+            "--workers",
+            "2",
+            "--segment-length",
+            "0.08",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "start poses" in proc.stdout and "GLI>=0.75" in proc.stdout
     data = json.loads((out / "grasps.json").read_text())
@@ -111,8 +150,12 @@ def test_cli_grasp_writes_json_and_figures(tmp_path):
 
 
 def test_cli_grasp_without_loops_exits_2(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "topo_drake.cli", "grasp", "sphere", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "topo_drake.cli", "grasp", "sphere", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "no graspable loop" in proc.stderr
     assert not (tmp_path / "grasps.json").exists()

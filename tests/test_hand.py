@@ -291,8 +291,13 @@ def test_closing_description():
     # Defaults for a simpler hand: every u closes; the normal is normalised.
     import dataclasses
 
-    other = dataclasses.replace(hand, name="other", closing_u=None, closing_signs=None,
-                                closing_plane_normal_P=np.array([0.0, 2.0, 0.0]))
+    other = dataclasses.replace(
+        hand,
+        name="other",
+        closing_u=None,
+        closing_signs=None,
+        closing_plane_normal_P=np.array([0.0, 2.0, 0.0]),
+    )
     assert other.closing_u == (0, 1, 2, 3)
     np.testing.assert_allclose(other.closing_plane_normal_P, [0.0, 1.0, 0.0])
     with pytest.raises(
@@ -303,8 +308,9 @@ def test_closing_description():
     with pytest.raises(ParameterError, match="hand 'bad': closing_plane_normal_P must be a non-zero finite"):
         dataclasses.replace(hand, name="bad", closing_plane_normal_P=np.zeros(3))
     assert other.closing_signs == (1.0, 1.0, 1.0, 1.0)  # default: every closing coordinate closes upwards
-    with pytest.raises(ParameterError,
-                       match=r"hand 'bad': closing_signs must hold \+1 or -1 for each of the 4 "):
+    with pytest.raises(
+        ParameterError, match=r"hand 'bad': closing_signs must hold \+1 or -1 for each of the 4 "
+    ):
         dataclasses.replace(hand, name="bad", closing_u=None, closing_signs=(1.0, 1.0, 1.0))
 
 

@@ -69,8 +69,11 @@ def torus_link(n, m=400, R=1.0, r=0.4):
     out = []
     for phase in (0.0, np.pi):
         u = n * t + phase
-        out.append(np.stack([(R + r * np.cos(u)) * np.cos(t), (R + r * np.cos(u)) * np.sin(t),
-                             r * np.sin(u)], axis=1))
+        out.append(
+            np.stack(
+                [(R + r * np.cos(u)) * np.cos(t), (R + r * np.cos(u)) * np.sin(t), r * np.sin(u)], axis=1
+            )
+        )
     return out
 
 
@@ -173,8 +176,14 @@ def test_quarter_circle_is_a_quarter_turn():
 
 
 @FAST
-@given(phi=st.floats(0.01, 12.0), radius=st.floats(1e-3, 1e3), cx=st.floats(-10, 10),
-       cy=st.floats(-10, 10), start=st.floats(-np.pi, np.pi), n=st.integers(8, 200))
+@given(
+    phi=st.floats(0.01, 12.0),
+    radius=st.floats(1e-3, 1e3),
+    cx=st.floats(-10, 10),
+    cy=st.floats(-10, 10),
+    start=st.floats(-np.pi, np.pi),
+    n=st.integers(8, 200),
+)
 def test_open_arc_fraction_property(phi, radius, cx, cy, start, n):
     arc = circle2d(n, radius, (cx, cy), turns=phi / (2 * np.pi), start=start, endpoint=True)
     assert winding_number(arc, center=(cx, cy)) == pytest.approx(phi / (2 * np.pi), abs=1e-10)
@@ -337,8 +346,9 @@ def test_projected_winding_invariant_under_rigid_motion_and_basis_choice(seed, s
     w = projected_winding(curves, origin, normal, closed=closed)
     rot = Rotation.random(random_state=rng).as_matrix()
     shift = rng.normal(size=3)
-    w2 = projected_winding(scale * curves @ rot.T + shift, scale * rot @ origin + shift,
-                           rot @ normal, closed=closed)
+    w2 = projected_winding(
+        scale * curves @ rot.T + shift, scale * rot @ origin + shift, rot @ normal, closed=closed
+    )
     assert np.allclose(w2, w, atol=1e-9)
     # any right-handed in-plane basis gives the same value
     e = plane_basis(normal)
@@ -448,9 +458,10 @@ def test_linking_invariant_under_rigid_motion_and_scaling(seed, scale, closed):
     assert reflected == pytest.approx(-v, abs=1e-9)
 
 
-@pytest.mark.parametrize("seed,closed_a,closed_b", [(0, False, False), (1, False, False),
-                                                    (2, False, True), (7, True, False),
-                                                    (8, True, True)])
+@pytest.mark.parametrize(
+    "seed,closed_a,closed_b",
+    [(0, False, False), (1, False, False), (2, False, True), (7, True, False), (8, True, True)],
+)
 def test_agrees_with_adaptive_quadrature(seed, closed_a, closed_b):
     rng = np.random.default_rng(seed)
     a = rng.normal(size=(4, 3))
@@ -603,8 +614,9 @@ def test_long_curves_match_a_plain_signed_angle_sum(n):
     p[::5] = 0.3 * p[::5] @ rot.T  # some large jumps (angles beyond pi/16)
     c = rng.normal(size=2) * 0.01
     a = p - c
-    ref = np.arctan2(a[:-1, 0] * a[1:, 1] - a[:-1, 1] * a[1:, 0],
-                     np.einsum("ij,ij->i", a[:-1], a[1:])).sum() / (2 * np.pi)
+    ref = np.arctan2(
+        a[:-1, 0] * a[1:, 1] - a[:-1, 1] * a[1:, 0], np.einsum("ij,ij->i", a[:-1], a[1:])
+    ).sum() / (2 * np.pi)
     assert winding_number(p, c) == pytest.approx(ref, abs=1e-9)
     batch = np.stack([p, p[::-1], 2.0 * p])
     assert np.allclose(winding_number(batch, c * [[1], [1], [2]]), [ref, -ref, ref], atol=1e-9)
@@ -718,17 +730,23 @@ def test_winding_fast_path_is_bit_identical_to_general_path(seed, monkeypatch):
         n = int(rng.integers(1, 12))
         shape = (n, 2) if rng.random() < 0.3 else (int(rng.integers(0, 4)), n, 2)
         p = _degenerate_2d(rng, shape)
-        centre = [(0.0, 0.0), rng.normal(size=2) * 0.1, (np.nan, 0.0), np.zeros((1, 2)),
-                  [0.0, 0.0, 0.0]][int(rng.integers(5)) if rng.random() < 0.4 else 0]
+        centre = [(0.0, 0.0), rng.normal(size=2) * 0.1, (np.nan, 0.0), np.zeros((1, 2)), [0.0, 0.0, 0.0]][
+            int(rng.integers(5)) if rng.random() < 0.4 else 0
+        ]
         cases.append((p, centre, bool(rng.integers(2))))
-    fast = [[_outcome(f, p, c, closed) for f in (winding_number, winding_number_gradient)]
-            for p, c, closed in cases]
+    fast = [
+        [_outcome(f, p, c, closed) for f in (winding_number, winding_number_gradient)]
+        for p, c, closed in cases
+    ]
     with _general(monkeypatch, (wnd, "winding_small")):
         for (p, c, closed), got in zip(cases, fast):
             for f, out in zip((winding_number, winding_number_gradient), got):
                 _assert_same_outcome(out, _outcome(f, p, c, closed))
-    n_fast = sum(wnd.winding_small(p, None if c == (0.0, 0.0) else c, closed, True) is not None
-                 for p, c, closed in cases if isinstance(c, tuple))
+    n_fast = sum(
+        wnd.winding_small(p, None if c == (0.0, 0.0) else c, closed, True) is not None
+        for p, c, closed in cases
+        if isinstance(c, tuple)
+    )
     assert n_fast > 40  # the comparison exercised the fast path
 
 
@@ -808,8 +826,7 @@ def _random_linking_pair(rng):
 @pytest.mark.parametrize("seed", range(3))
 def test_linking_fast_front_is_bit_identical_to_general_path(seed, monkeypatch):
     rng = np.random.default_rng(200 + seed)
-    cases = [(*_random_linking_pair(rng), bool(rng.integers(2)), bool(rng.integers(2)))
-             for _ in range(120)]
+    cases = [(*_random_linking_pair(rng), bool(rng.integers(2)), bool(rng.integers(2))) for _ in range(120)]
     many = []
     for _ in range(60):
         loop = random_walk(rng, int(rng.integers(2, 40)), offset=rng.normal(size=3))

@@ -3,11 +3,10 @@
 import numpy as np
 import pytest
 import trimesh
+from conftest import torus_points
 
 from topo_drake.errors import InputError, ParameterError, PointCloudError
 from topo_drake.io import load_points, parse_view, sample_surface, validate_points, visible_points
-
-from conftest import torus_points
 
 
 def write_cloud(path, pts):
@@ -105,6 +104,7 @@ def test_view_inside_object_is_an_error():
 
 # ---- bad input: one clear message each -------------------------------------------------
 
+
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such file"):
         load_points(tmp_path / "missing.ply")
@@ -127,17 +127,20 @@ def test_directory_is_not_a_file(tmp_path):
         load_points(tmp_path)
 
 
-@pytest.mark.parametrize("name,content", [
-    ("bad.ply", b"garbage\x00\x01 not a ply"),
-    ("bad.obj", b"garbage that is not an obj\n"),
-    ("bad.stl", b"xx"),
-    ("bad.npy", b"nonsense"),
-    ("bad.pcd", b"nonsense"),
-    ("bad.glb", b"nonsense"),
-    ("bad.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n"),
-    ("bad.csv", b"1,2,3\n4,5,six\n"),
-    ("bad.xyz", b"1 2\n3 4\n"),
-])
+@pytest.mark.parametrize(
+    "name,content",
+    [
+        ("bad.ply", b"garbage\x00\x01 not a ply"),
+        ("bad.obj", b"garbage that is not an obj\n"),
+        ("bad.stl", b"xx"),
+        ("bad.npy", b"nonsense"),
+        ("bad.pcd", b"nonsense"),
+        ("bad.glb", b"nonsense"),
+        ("bad.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n"),
+        ("bad.csv", b"1,2,3\n4,5,six\n"),
+        ("bad.xyz", b"1 2\n3 4\n"),
+    ],
+)
 def test_corrupt_files(tmp_path, name, content):
     path = tmp_path / name
     path.write_bytes(content)
@@ -207,12 +210,15 @@ def test_millimetres_suggest_scale(cloud):
         validate_points(cloud * 1000.0)
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"points": 5}, "--points"),
-    ({"noise": -1.0}, "--noise"),
-    ({"scale": 0.0}, "--scale"),
-    ({"view": (1.0, 2.0)}, "--view"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"points": 5}, "--points"),
+        ({"noise": -1.0}, "--noise"),
+        ({"scale": 0.0}, "--scale"),
+        ({"view": (1.0, 2.0)}, "--view"),
+    ],
+)
 def test_bad_parameters(tmp_path, cloud, kwargs, match):
     path = write_cloud(tmp_path / "c.npy", cloud)
     with pytest.raises(ParameterError, match=match):

@@ -19,8 +19,9 @@ def _execute(name: str, workdir: Path):
     os.environ.update({"TOPO_DRAKE_QUICK": "1", "MPLBACKEND": "Agg"})
     os.environ.pop("TOPO_DRAKE_OUT", None)
     try:
-        client = nbclient.NotebookClient(nb, timeout=900, kernel_name="python3",
-                                         resources={"metadata": {"path": str(workdir)}})
+        client = nbclient.NotebookClient(
+            nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(workdir)}}
+        )
         client.execute()
     finally:
         for k, v in old.items():

@@ -23,13 +23,31 @@ from topo_drake.errors import InputError, ParameterError
 
 REPO = Path(__file__).resolve().parent.parent
 PROCEDURAL = [n for n, s in objects.OBJECTS.items() if s.source == "procedural"]
-ALL_NAMES = ["torus", "double_torus", "cup", "chair", "scissors", "toy", "sphere", "box",
-             "ycb_mug", "ycb_scissors"]
+ALL_NAMES = [
+    "torus",
+    "double_torus",
+    "cup",
+    "chair",
+    "scissors",
+    "toy",
+    "sphere",
+    "box",
+    "ycb_mug",
+    "ycb_scissors",
+]
 
 # Edge limits (m) near the middle of the range over which b1 was measured stable for 10 seeds
 # (models/objects/README.md); the test uses other seeds.
-MID_EDGE = {"torus": 0.045, "double_torus": 0.035, "cup": 0.03, "chair": 0.05,
-            "scissors": 0.028, "toy": 0.045, "sphere": 0.05, "box": 0.05}
+MID_EDGE = {
+    "torus": 0.045,
+    "double_torus": 0.035,
+    "cup": 0.03,
+    "chair": 0.05,
+    "scissors": 0.028,
+    "toy": 0.045,
+    "sphere": 0.05,
+    "box": 0.05,
+}
 # Objects whose measured stable range does not contain the paper's 4 cm (models/objects/README.md).
 NOT_4CM = {"chair"}
 
@@ -50,15 +68,21 @@ def gudhi_betti(points: np.ndarray, max_edge: float) -> list[int]:
     gudhi = pytest.importorskip("gudhi")
     tets = np.sort(Delaunay(points).simplices, axis=1)
     edge_pairs = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
-    lengths = np.linalg.norm(points[tets[:, [p[0] for p in edge_pairs]]]
-                             - points[tets[:, [p[1] for p in edge_pairs]]], axis=2)  # (T,6)
+    lengths = np.linalg.norm(
+        points[tets[:, [p[0] for p in edge_pairs]]] - points[tets[:, [p[1] for p in edge_pairs]]], axis=2
+    )  # (T,6)
     st = gudhi.SimplexTree()
     st.insert_batch(np.arange(len(points))[None, :], np.zeros(len(points)))
     ok_edge = lengths <= max_edge
     for k, (i, j) in enumerate(edge_pairs):  # every kept edge (also those of dropped tetrahedra)
         e = tets[ok_edge[:, k]][:, [i, j]]
         st.insert_batch(e.T, np.zeros(len(e)))
-    for tri, ks in [((0, 1, 2), (0, 1, 3)), ((0, 1, 3), (0, 2, 4)), ((0, 2, 3), (1, 2, 5)), ((1, 2, 3), (3, 4, 5))]:
+    for tri, ks in [
+        ((0, 1, 2), (0, 1, 3)),
+        ((0, 1, 3), (0, 2, 4)),
+        ((0, 2, 3), (1, 2, 5)),
+        ((1, 2, 3), (3, 4, 5)),
+    ]:
         t = tets[ok_edge[:, list(ks)].all(axis=1)][:, list(tri)]
         st.insert_batch(t.T, np.zeros(len(t)))
     keep = tets[ok_edge.all(axis=1)]
@@ -79,8 +103,18 @@ def genus(mesh: trimesh.Trimesh) -> float:
 def test_names_and_specs():
     assert objects.object_names() == ALL_NAMES
     assert set(objects.OBJECTS) == set(ALL_NAMES)
-    expected = {"torus": 1, "double_torus": 2, "cup": 1, "chair": 7, "scissors": 2, "toy": 1,
-                "sphere": 0, "box": 0, "ycb_mug": 1, "ycb_scissors": 2}
+    expected = {
+        "torus": 1,
+        "double_torus": 2,
+        "cup": 1,
+        "chair": 7,
+        "scissors": 2,
+        "toy": 1,
+        "sphere": 0,
+        "box": 0,
+        "ycb_mug": 1,
+        "ycb_scissors": 2,
+    }
     for name, spec in objects.OBJECTS.items():
         assert spec.name == name
         assert spec.expected_b1 == expected[name]
@@ -186,21 +220,29 @@ def test_committed_meshes_equal_generator():
 
 
 def test_regeneration_command_reproduces_committed_files(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "topo_drake.objects", "--write", str(tmp_path)],
-                       capture_output=True, text=True, cwd=REPO, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "topo_drake.objects", "--write", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     for name in PROCEDURAL:
-        assert filecmp.cmp(tmp_path / f"{name}.obj", REPO / "models" / "objects" / f"{name}.obj",
-                           shallow=False), name
+        assert filecmp.cmp(
+            tmp_path / f"{name}.obj", REPO / "models" / "objects" / f"{name}.obj", shallow=False
+        ), name
     readme = (REPO / "models" / "objects" / "README.md").read_text()
     assert "python -m topo_drake.objects --write models/objects" in readme
     assert "python -m topo_drake.objects --write models/objects" in objects.__doc__
 
 
 def test_no_heavy_imports():
-    code = ("import sys, topo_drake.objects as o; o.get_mesh('cup'); "
-            "bad = [m for m in ('pydrake', 'open3d', 'ompl') if m in sys.modules]; "
-            "assert not bad, bad")
+    code = (
+        "import sys, topo_drake.objects as o; o.get_mesh('cup'); "
+        "bad = [m for m in ('pydrake', 'open3d', 'ompl') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
 

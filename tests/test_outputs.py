@@ -113,9 +113,23 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_during_grasp_exits_with_its_status_and_leaves_nothing(tmp_path, signum, status):
     before = old_result(tmp_path / "res")
-    proc = subprocess.Popen([sys.executable, "-m", "topo_drake.cli", "grasp", "torus", "--out",
-                             str(tmp_path / "res"), "--workers", "2", *GRASP_FAST],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "topo_drake.cli",
+            "grasp",
+            "torus",
+            "--out",
+            str(tmp_path / "res"),
+            "--workers",
+            "2",
+            *GRASP_FAST,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 400
     workers = []
     while time.monotonic() < deadline and proc.poll() is None:  # wait for the worker pool
@@ -141,9 +155,22 @@ def test_sigint_while_loading_leaves_no_file(tmp_path):
     rows = "\n".join(f"0.{i % 997:03d} 0.{i % 991:03d} 0.{i % 983:03d}" for i in range(1_000_000))
     (tmp_path / "x.xyz").write_text(rows + "\n")
     before = snapshot(tmp_path)
-    proc = subprocess.Popen([sys.executable, "-m", "topo_drake.cli", "loops", str(tmp_path / "x.xyz"),
-                             "--json", str(tmp_path / "l.json"), "--plot", str(tmp_path / "l.png")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "topo_drake.cli",
+            "loops",
+            str(tmp_path / "x.xyz"),
+            "--json",
+            str(tmp_path / "l.json"),
+            "--plot",
+            str(tmp_path / "l.png"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and len(snapshot(tmp_path)) == len(before):
         time.sleep(0.1)  # the staged files appear once the outputs are declared
@@ -161,8 +188,19 @@ def test_grasp_replaces_the_previous_result_and_records_provenance(tmp_path):
     from topo_drake.provenance import versions
 
     old_result(tmp_path / "res")
-    code, out, err = run_cli("grasp", "torus", "--out", tmp_path / "res", "--workers", "1", "-v",
-                             "--seed", "3", *GRASP_FAST, timeout=900)
+    code, out, err = run_cli(
+        "grasp",
+        "torus",
+        "--out",
+        tmp_path / "res",
+        "--workers",
+        "1",
+        "-v",
+        "--seed",
+        "3",
+        *GRASP_FAST,
+        timeout=900,
+    )
     assert code == 0, err
     # one status line before the grasps; -v: one approach line per start pose
     assert "... grasping around 1 loop(s)" in out

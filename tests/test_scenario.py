@@ -12,8 +12,12 @@ pytest.importorskip("pydrake")
 
 
 def run_cli(*args, timeout=600):
-    proc = subprocess.run([sys.executable, "-m", "topo_drake.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-m", "topo_drake.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -21,10 +25,13 @@ def _barrett_text() -> str:
     return (resources.files("topo_drake") / "scenarios" / "barrett.yaml").read_text()
 
 
-@pytest.mark.parametrize("extra, key", [
-    ("  stop_rule:\n    windw: 3\n", "scenario.stop_rule.windw"),
-    ("  controler:\n    delta: 0.5\n", "scenario.controler"),
-])
+@pytest.mark.parametrize(
+    "extra, key",
+    [
+        ("  stop_rule:\n    windw: 3\n", "scenario.stop_rule.windw"),
+        ("  controler:\n    delta: 0.5\n", "scenario.controler"),
+    ],
+)
 def test_mistyped_key_is_one_line_error(tmp_path, extra, key):
     path = tmp_path / "mine.yaml"
     path.write_text(_barrett_text() + extra)
@@ -47,8 +54,19 @@ def test_users_scenario_runs_and_is_recorded(tmp_path):
 
     path = tmp_path / "short.yaml"
     path.write_text(_barrett_text() + "  stop_rule:\n    max_iterations: 60\n    window: 30\n")
-    code, out, err = run_cli("grasp", "torus", "--scenario", path, "--approach", "straight", "--workers", "1",
-                             "--no-figures", "--out", tmp_path / "out")
+    code, out, err = run_cli(
+        "grasp",
+        "torus",
+        "--scenario",
+        path,
+        "--approach",
+        "straight",
+        "--workers",
+        "1",
+        "--no-figures",
+        "--out",
+        tmp_path / "out",
+    )
     assert code == 0, err
     data = json.loads((tmp_path / "out" / "grasps.json").read_text())
     assert data["scenario"]["name"] == "short" and data["scenario"]["stop_rule"]["max_iterations"] == 60

@@ -86,26 +86,38 @@ def test_scenario_round_trips_through_its_dict_and_yaml(tmp_path):
     assert load_scenario(str(path)).to_dict() == d
 
 
-@pytest.mark.parametrize("text, message", [
-    ("scenario:\n  hand: barrett\n", r"missing key scenario.directives"),
-    ("scenario:\n  hand: barrett\n  stop_rule:\n    windw: 3\n", r"unknown key scenario.stop_rule.windw"),
-    ("scenario:\n  hand: barrett\n  object:\n    vhacd:\n      hulls: 3\n",
-     r"unknown key scenario.object.vhacd.hulls"),
-    ("scenario:\n  hand: barrett\n  directives:\n  - add_modl: {}\n",
-     r"unknown key scenario.directives.0.add_modl"),
-    ("scenario:\n  hand: barrett\n  controller:\n    delta: lots\n", r"a value has the wrong type"),
-    ("scenario:\n  hand: barrett\n  controller:\n    delta: -1\n",
-     r"controller parameter delta must be positive"),
-    ("scenario:\n  hand: barrett\n  stop_rule:\n    window: 0\n", r"stop_rule window must be a positive"),
-    ("scenario:\n  planner:\n    planner: prm\n  hand: barrett\n", r"planner.planner must be one of"),
-    ("hand: barrett\n", r"has no top-level 'scenario' key"),
-    ("scenario: [1\n", r"is not valid YAML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("scenario:\n  hand: barrett\n", r"missing key scenario.directives"),
+        ("scenario:\n  hand: barrett\n  stop_rule:\n    windw: 3\n", r"unknown key scenario.stop_rule.windw"),
+        (
+            "scenario:\n  hand: barrett\n  object:\n    vhacd:\n      hulls: 3\n",
+            r"unknown key scenario.object.vhacd.hulls",
+        ),
+        (
+            "scenario:\n  hand: barrett\n  directives:\n  - add_modl: {}\n",
+            r"unknown key scenario.directives.0.add_modl",
+        ),
+        ("scenario:\n  hand: barrett\n  controller:\n    delta: lots\n", r"a value has the wrong type"),
+        (
+            "scenario:\n  hand: barrett\n  controller:\n    delta: -1\n",
+            r"controller parameter delta must be positive",
+        ),
+        ("scenario:\n  hand: barrett\n  stop_rule:\n    window: 0\n", r"stop_rule window must be a positive"),
+        ("scenario:\n  planner:\n    planner: prm\n  hand: barrett\n", r"planner.planner must be one of"),
+        ("hand: barrett\n", r"has no top-level 'scenario' key"),
+        ("scenario: [1\n", r"is not valid YAML"),
+    ],
+)
 def test_scenario_errors_name_the_key_and_file(tmp_path, text, message):
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)
-    with pytest.raises(InputError, match=rf"scenario file {re.escape(str(bad))}: .*{message}|"
-                                         rf"scenario file {re.escape(str(bad))} {message}") as err:
+    with pytest.raises(
+        InputError,
+        match=rf"scenario file {re.escape(str(bad))}: .*{message}|"
+        rf"scenario file {re.escape(str(bad))} {message}",
+    ) as err:
         load_scenario(bad)
     assert "\n" not in str(err.value)
 
@@ -114,8 +126,10 @@ def test_scenario_errors(tmp_path):
     with pytest.raises(InputError, match=r"unknown scenario 'nope'; available: .*barrett"):
         load_scenario("nope")
     missing = tmp_path / "missing.yaml"
-    missing.write_text("scenario:\n  hand: barrett\n  directives:\n  - add_model:\n      name: hand\n"
-                       "      file: package://topo_drake_models/none.sdf\n")
+    missing.write_text(
+        "scenario:\n  hand: barrett\n  directives:\n  - add_model:\n      name: hand\n"
+        "      file: package://topo_drake_models/none.sdf\n"
+    )
     with pytest.raises(InputError, match="Drake could not load the models"):
         HandScene(scenario=missing)
 
@@ -233,8 +247,11 @@ def _curved_links(scene) -> set:
     from pydrake.geometry import Capsule, Cylinder, Sphere
 
     inspector = scene.scene_graph.model_inspector()
-    return {link for gid, link in scene.geometry_link.items()
-            if isinstance(inspector.GetShape(gid), (Capsule, Cylinder, Sphere))}
+    return {
+        link
+        for gid, link in scene.geometry_link.items()
+        if isinstance(inspector.GetShape(gid), (Capsule, Cylinder, Sphere))
+    }
 
 
 def test_signed_distance_jacobian_matches_finite_differences(torus_scene):
@@ -355,8 +372,9 @@ def test_task_kinematics_with_external_context_and_errors(torus_scene):
     ctx = torus_scene.plant.CreateDefaultContext()
     torus_scene.set_configuration(X, u, plant_context=ctx)
     diagram_ctx = torus_scene.diagram.CreateDefaultContext()
-    torus_scene.plant.SetPositions(torus_scene.plant.GetMyMutableContextFromRoot(diagram_ctx),
-                                   torus_scene.plant.GetPositions(ctx))
+    torus_scene.plant.SetPositions(
+        torus_scene.plant.GetMyMutableContextFromRoot(diagram_ctx), torus_scene.plant.GetPositions(ctx)
+    )
     sg = torus_scene.scene_graph
     qo = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(diagram_ctx))
     curves, jacs, x_palm, J_palm, sd = torus_scene.task_kinematics(ctx, qo, 0.02)

@@ -106,18 +106,30 @@ def test_two_contexts_a_moved_object_and_a_new_target(torus, reference):
     sg = scene.scene_graph
     sg_context = sg.GetMyMutableContextFromRoot(c3)
     for i, (gid, piece) in enumerate(zip(scene.object_geometry_ids, decomposition.pieces, strict=True)):
-        sg.ChangeShape(sg_context, scene.plant.get_source_id(), gid,
-                       Convex(np.ascontiguousarray((piece + SHIFT).T), f"moved_{i}"))
-    moved = HandScene((mesh.vertices + SHIFT, mesh.faces), decomposition=ConvexDecomposition(
-        [p + SHIFT for p in decomposition.pieces], "moved", decomposition.params, 0.0))
+        sg.ChangeShape(
+            sg_context,
+            scene.plant.get_source_id(),
+            gid,
+            Convex(np.ascontiguousarray((piece + SHIFT).T), f"moved_{i}"),
+        )
+    moved = HandScene(
+        (mesh.vertices + SHIFT, mesh.faces),
+        decomposition=ConvexDecomposition(
+            [p + SHIFT for p in decomposition.pieces], "moved", decomposition.params, 0.0
+        ),
+    )
     want_moved = _direct(moved, q1, target)
     assert abs(want_moved["min_distance"][0] - want1["min_distance"][0]) > 1e-4
     _assert_equal(_outputs(diagram, c3), want_moved)
     _assert_equal(_outputs(diagram, c2), want2)  # the other contexts keep their object
 
     # a new segment frame (the numeric parameter) in one context
-    other = SegmentTarget(np.array([0.0, 0.1, 0.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
-                          np.array([0.0, 0.0, 1.0]))
+    other = SegmentTarget(
+        np.array([0.0, 0.1, 0.0]),
+        np.array([1.0, 0.0, 0.0]),
+        np.array([0.0, 1.0, 0.0]),
+        np.array([0.0, 0.0, 1.0]),
+    )
     task_map.set_target(task_map.GetMyMutableContextFromRoot(c2), other)
     _assert_equal(_outputs(diagram, c2), _direct(reference, q2, other))
     _assert_equal(_outputs(diagram, c1), want2)

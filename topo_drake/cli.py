@@ -35,7 +35,9 @@ def _epsilon(text: str):
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'auto' or an edge limit in metres, got '{text}'")
+        raise argparse.ArgumentTypeError(
+            f"expected 'auto' or an edge limit in metres, got '{text}'"
+        ) from None
     if not (value > 0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"the edge limit must be a positive length in metres, got {text}")
     return value
@@ -45,7 +47,7 @@ def _positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'")
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}")
     return value
@@ -65,36 +67,68 @@ def _float(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'")
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
 
 
 def _verbosity_parent(top_level: bool) -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     default = 0 if top_level else argparse.SUPPRESS
-    parent.add_argument("-v", "--verbose", action="count", default=default,
-                        help="more output: the pipeline's steps, each approach, Drake's log lines and "
-                             "OMPL's when it plans (-vv: debug messages)")
-    parent.add_argument("-q", "--quiet", action="store_true", default=False if top_level else argparse.SUPPRESS,
-                        help="only errors and the requested files")
+    parent.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=default,
+        help="more output: the pipeline's steps, each approach, Drake's log lines and "
+        "OMPL's when it plans (-vv: debug messages)",
+    )
+    parent.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        default=False if top_level else argparse.SUPPRESS,
+        help="only errors and the requested files",
+    )
     return parent
 
 
 def add_input_arguments(p: argparse.ArgumentParser) -> None:
     """INPUT and the options that turn it into points (shared by loops, grasp, experiments)."""
-    p.add_argument("input", metavar="INPUT", help="a point cloud or mesh file, or a built-in object name "
-                   "(see 'topo-drake objects')")
+    p.add_argument(
+        "input",
+        metavar="INPUT",
+        help="a point cloud or mesh file, or a built-in object name (see 'topo-drake objects')",
+    )
     g = p.add_argument_group("input")
-    g.add_argument("--points", type=_positive_int, default=None,
-                   help="surface samples for a mesh (default 2100); for a cloud, keep a random subset of this size")
-    g.add_argument("--noise", type=_float, default=None,
-                   help="Gaussian noise sigma in metres (default 0.003 for a mesh, 0 for a cloud)")
+    g.add_argument(
+        "--points",
+        type=_positive_int,
+        default=None,
+        help="surface samples for a mesh (default 2100); for a cloud, keep a random subset of this size",
+    )
+    g.add_argument(
+        "--noise",
+        type=_float,
+        default=None,
+        help="Gaussian noise sigma in metres (default 0.003 for a mesh, 0 for a cloud)",
+    )
     g.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (default 0)")
-    g.add_argument("--no-downsample", action="store_true",
-                   help="keep clouds above 200,000 points whole (default: a voxel grid reduces them)")
-    g.add_argument("--view", default=None, metavar="X,Y,Z",
-                   help="keep only the points visible from this camera position (metres)")
-    g.add_argument("--scale", type=_float, default=1.0,
-                   help="scale the input by this factor about the origin (the paper's cup sweep: 0.4 to 1.4; its real mug: 2.5)")
+    g.add_argument(
+        "--no-downsample",
+        action="store_true",
+        help="keep clouds above 200,000 points whole (default: a voxel grid reduces them)",
+    )
+    g.add_argument(
+        "--view",
+        default=None,
+        metavar="X,Y,Z",
+        help="keep only the points visible from this camera position (metres)",
+    )
+    g.add_argument(
+        "--scale",
+        type=_float,
+        default=1.0,
+        help="scale the input by this factor about the origin (the paper's cup sweep: 0.4 to 1.4; its real mug: 2.5)",
+    )
 
 
 def add_loops_arguments(p: argparse.ArgumentParser) -> None:
@@ -102,43 +136,73 @@ def add_loops_arguments(p: argparse.ArgumentParser) -> None:
     from topo_drake.hands import HANDS
 
     g = p.add_argument_group("loops")
-    g.add_argument("--epsilon", type=_epsilon, default="auto", metavar="E|auto",
-                   help="edge limit of the filtered Delaunay complex in metres, or 'auto' (default): "
-                        "chosen from the H1 persistence of the edge-length filtration; the paper uses 0.04")
-    g.add_argument("--exact", action="store_true", help="provably shortest homology basis (every vertex a root)")
-    g.add_argument("--check-exact", action="store_true",
-                   help="also compute the exact basis and report how much longer the fast one is")
-    g.add_argument("--min-diameter", type=_float, default=None, metavar="M",
-                   help="reject loops whose inner diameter is below M metres (default: the hand's)")
-    g.add_argument("--hand", default=None,
-                   help=f"hand model: its loop-size limits and grasps (available: "
-                        f"{', '.join(HANDS.names())}; default: the scenario's, else {HANDS.default})")
+    g.add_argument(
+        "--epsilon",
+        type=_epsilon,
+        default="auto",
+        metavar="E|auto",
+        help="edge limit of the filtered Delaunay complex in metres, or 'auto' (default): "
+        "chosen from the H1 persistence of the edge-length filtration; the paper uses 0.04",
+    )
+    g.add_argument(
+        "--exact", action="store_true", help="provably shortest homology basis (every vertex a root)"
+    )
+    g.add_argument(
+        "--check-exact",
+        action="store_true",
+        help="also compute the exact basis and report how much longer the fast one is",
+    )
+    g.add_argument(
+        "--min-diameter",
+        type=_float,
+        default=None,
+        metavar="M",
+        help="reject loops whose inner diameter is below M metres (default: the hand's)",
+    )
+    g.add_argument(
+        "--hand",
+        default=None,
+        help=f"hand model: its loop-size limits and grasps (available: "
+        f"{', '.join(HANDS.names())}; default: the scenario's, else {HANDS.default})",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (sub-commands registered in order)."""
-    parser = _Parser(prog="topo-drake", parents=[_verbosity_parent(True)],
-                     description="Find graspable loops on objects with holes and generate caging grasps "
-                                 "around them (Drake, OMPL).")
+    parser = _Parser(
+        prog="topo-drake",
+        parents=[_verbosity_parent(True)],
+        description="Find graspable loops on objects with holes and generate caging grasps "
+        "around them (Drake, OMPL).",
+    )
     parser.add_argument("--version", action="version", version=f"topo-drake {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     verbosity = _verbosity_parent(False)
 
-    p = sub.add_parser("objects", parents=[verbosity], help="list the built-in objects, or write a family",
-                       description="List the built-in objects with their sizes and expected loop counts; "
-                                   "with --family, write N procedural meshes of known genus and a manifest.")
+    p = sub.add_parser(
+        "objects",
+        parents=[verbosity],
+        help="list the built-in objects, or write a family",
+        description="List the built-in objects with their sizes and expected loop counts; "
+        "with --family, write N procedural meshes of known genus and a manifest.",
+    )
     f = p.add_argument_group("family")
     f.add_argument("--family", help="write members of this family: mugs or tori")
     f.add_argument("--count", type=_positive_int, default=None, help="members to write (default 10)")
     f.add_argument("--seed", type=int, default=None, help="the family's seed (default 0)")
-    f.add_argument("--out", metavar="DIR", default=None,
-                   help="where to write them (default results/objects/<family>)")
+    f.add_argument(
+        "--out", metavar="DIR", default=None, help="where to write them (default results/objects/<family>)"
+    )
     p.set_defaults(func=cmd_objects)
 
-    p = sub.add_parser("loops", parents=[verbosity], help="find the graspable loops of a cloud or mesh",
-                       description="Build the filtered Delaunay complex, its Z/2 homology and a shortest "
-                                   "basis of loops; report the graspable ones.")
+    p = sub.add_parser(
+        "loops",
+        parents=[verbosity],
+        help="find the graspable loops of a cloud or mesh",
+        description="Build the filtered Delaunay complex, its Z/2 homology and a shortest "
+        "basis of loops; report the graspable ones.",
+    )
     add_input_arguments(p)
     add_loops_arguments(p)
     o = p.add_argument_group("output")
@@ -147,27 +211,44 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--plot-persistence", metavar="PATH", help="write the H1 persistence diagram as PNG")
     p.set_defaults(func=cmd_loops)
 
-    p = sub.add_parser("grasp", parents=[verbosity], help="grasp hypotheses around every graspable loop",
-                       description="Procedure 1 of the paper: for every segment of every graspable loop, a start "
-                                   "pose, an approach, control in topology coordinates, auto-grasp, and the Gauss "
-                                   "linking score.")
+    p = sub.add_parser(
+        "grasp",
+        parents=[verbosity],
+        help="grasp hypotheses around every graspable loop",
+        description="Procedure 1 of the paper: for every segment of every graspable loop, a start "
+        "pose, an approach, control in topology coordinates, auto-grasp, and the Gauss "
+        "linking score.",
+    )
     add_input_arguments(p)
     add_loops_arguments(p)
     add_grasp_arguments(p)
     from topo_drake.verify.command import add_verify_options, add_verify_parser
 
     add_verify_options(p, flag=True)
-    p.add_argument("--scenario", default=None, metavar="FILE|NAME",
-                   help="the scenario: a YAML file or a built-in name (default: the hand's, else barrett): "
-                        "hand model directives, collision, controller, stop rule and planner settings")
+    p.add_argument(
+        "--scenario",
+        default=None,
+        metavar="FILE|NAME",
+        help="the scenario: a YAML file or a built-in name (default: the hand's, else barrett): "
+        "hand model directives, collision, controller, stop rule and planner settings",
+    )
     o = p.add_argument_group("output")
-    o.add_argument("--out", metavar="DIR", default=None,
-                   help="write grasps.json and the figures here (default results/grasp/<input name>)")
+    o.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="write grasps.json and the figures here (default results/grasp/<input name>)",
+    )
     o.add_argument("--json", metavar="PATH", help="also write the JSON to this path")
     o.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    o.add_argument("--meshcat", action="store_true", help="show the scene in Meshcat (off by default: headless)")
-    o.add_argument("--html", metavar="PATH",
-                   help="write a self-contained HTML 3-D replay (Meshcat recording) of the best grasp")
+    o.add_argument(
+        "--meshcat", action="store_true", help="show the scene in Meshcat (off by default: headless)"
+    )
+    o.add_argument(
+        "--html",
+        metavar="PATH",
+        help="write a self-contained HTML 3-D replay (Meshcat recording) of the best grasp",
+    )
     p.set_defaults(func=cmd_grasp)
 
     add_verify_parser(sub, parents=[verbosity])
@@ -189,22 +270,44 @@ def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
     from topo_drake.control import CONTROLLERS
 
     g = p.add_argument_group("grasp")
-    g.add_argument("--approach", choices=APPROACHES.names(), default=APPROACHES.default,
-                   help=f"how the hand reaches the loop (default {APPROACHES.default})")
-    g.add_argument("--controller", choices=CONTROLLERS.names(), default=CONTROLLERS.default,
-                   help="differential IK (default) or the paper's Jacobian transpose")
-    g.add_argument("--segment-length", type=_float, default=None, metavar="M",
-                   help=f"split loop edges longer than M metres into grasp targets "
-                        f"(default {MAX_SEGMENT_LENGTH})")
-    g.add_argument("--workers", type=_positive_int, default=None,
-                   help="worker processes over segments (default: the available cores)")
+    g.add_argument(
+        "--approach",
+        choices=APPROACHES.names(),
+        default=APPROACHES.default,
+        help=f"how the hand reaches the loop (default {APPROACHES.default})",
+    )
+    g.add_argument(
+        "--controller",
+        choices=CONTROLLERS.names(),
+        default=CONTROLLERS.default,
+        help="differential IK (default) or the paper's Jacobian transpose",
+    )
+    g.add_argument(
+        "--segment-length",
+        type=_float,
+        default=None,
+        metavar="M",
+        help=f"split loop edges longer than M metres into grasp targets (default {MAX_SEGMENT_LENGTH})",
+    )
+    g.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="worker processes over segments (default: the available cores)",
+    )
 
 
 def configure_logging(verbose: int, quiet: bool) -> None:
-    level = logging.ERROR if quiet else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    level = (
+        logging.ERROR
+        if quiet
+        else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    )
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
     # Drake's own messages (e.g. Meshcat's "listening" line) only with --verbose
-    logging.getLogger("drake").setLevel(logging.DEBUG if verbose > 1 else level if verbose else logging.WARNING)
+    logging.getLogger("drake").setLevel(
+        logging.DEBUG if verbose > 1 else level if verbose else logging.WARNING
+    )
 
 
 def say(args, text: str = "") -> None:
@@ -224,8 +327,14 @@ def cmd_objects(args) -> int:
     rows = []
     for d in describe_objects():
         ext = d["extents"]
-        rows.append({"name": d["name"], "size (m)": " x ".join(f"{e:.3f}" for e in ext),
-                     "expected loops (b1)": d["expected_b1"], "description": d["description"]})
+        rows.append(
+            {
+                "name": d["name"],
+                "size (m)": " x ".join(f"{e:.3f}" for e in ext),
+                "expected loops (b1)": d["expected_b1"],
+                "description": d["description"],
+            }
+        )
     print(format_table(rows))
     return 0
 
@@ -239,9 +348,16 @@ def write_family_objects(args) -> int:
 
     out = Path(args.out) if args.out else Path("results") / "objects" / args.family
     manifest = write_family(args.family, args.count or 10, args.seed or 0, out)
-    rows = [{"id": e["id"], "file": e["file"], "genus": e["genus"], "faces": e["faces"],
-             "size (m)": " x ".join(f"{x:.3f}" for x in e["extents"])}
-            for e in read_manifest(manifest)["objects"]]
+    rows = [
+        {
+            "id": e["id"],
+            "file": e["file"],
+            "genus": e["genus"],
+            "faces": e["faces"],
+            "size (m)": " x ".join(f"{x:.3f}" for x in e["extents"]),
+        }
+        for e in read_manifest(manifest)["objects"]
+    ]
     say(args, format_table(rows))
     say(args, f"wrote {len(rows)} meshes and {manifest}")
     return 0
@@ -255,9 +371,16 @@ def load_input(args, hand):
 
     view = parse_view(args.view) if args.view is not None else None
     min_loop = args.min_diameter if getattr(args, "min_diameter", None) else hand.min_loop_diameter
-    cloud = load_points(args.input, points=args.points, noise=args.noise, seed=args.seed,
-                        view=view, scale=args.scale, downsample=not getattr(args, "no_downsample", False),
-                        min_loop_diameter=min_loop)
+    cloud = load_points(
+        args.input,
+        points=args.points,
+        noise=args.noise,
+        seed=args.seed,
+        view=view,
+        scale=args.scale,
+        downsample=not getattr(args, "no_downsample", False),
+        min_loop_diameter=min_loop,
+    )
     for note in cloud.notes:
         say(args, f"note: {note}")
     from topo_drake import interrupts
@@ -280,8 +403,14 @@ def find_input_loops(args, cloud, hand):
     n = len(cloud.points)
     memory.require(n * memory.TOPOLOGY_BYTES_PER_POINT, f"the loops of {n} points")
     min_diameter = hand.min_loop_diameter if args.min_diameter is None else args.min_diameter
-    result = find_loops(cloud.points, epsilon=args.epsilon, exact=args.exact,
-                        check_exact=args.check_exact, seed=args.seed, hand_min_diameter=min_diameter)
+    result = find_loops(
+        cloud.points,
+        epsilon=args.epsilon,
+        exact=args.exact,
+        check_exact=args.check_exact,
+        seed=args.seed,
+        hand_min_diameter=min_diameter,
+    )
     reject_wide_loops(result.loops, hand.max_loop_diameter)
     from topo_drake import interrupts
 
@@ -309,9 +438,15 @@ def cmd_loops(args) -> int:
     from topo_drake.report import write_json
 
     with output_transaction(args) as tx:
-        staged = {key: tx.add_file(path, what) for key, path, what in (
-            ("json", args.json, "JSON"), ("plot", args.plot, "plot"),
-            ("persistence", args.plot_persistence, "persistence plot")) if path}
+        staged = {
+            key: tx.add_file(path, what)
+            for key, path, what in (
+                ("json", args.json, "JSON"),
+                ("plot", args.plot, "plot"),
+                ("persistence", args.plot_persistence, "persistence plot"),
+            )
+            if path
+        }
         t0 = time.perf_counter()
         from topo_drake.hands import HANDS, get_hand
 
@@ -347,15 +482,24 @@ def grasp_summary_rows(result) -> list[dict]:
     by RRT side by side (issue 7), hypotheses and their Gauss-linking shares."""
     s = result.summary()
     rrt = "-" if s["accepted_rrt"] is None else s["accepted_rrt"]
-    return [{"loops": f"{s['graspable_loops']}/{s['loops']}", "start poses": s["start_poses"],
-             "accepted (straight)": s["accepted_straight"], "accepted (rrt)": rrt,
-             "rejected": s["rejected"], "hypotheses": s["hypotheses"],
-             **{f"GLI>={t}": f"{100 * s[f'gli>={t}']:.0f} %" for t in GLI_THRESHOLDS},
-             "median GLI": s["median_gli"], "time (s)": s["seconds"]}]
+    return [
+        {
+            "loops": f"{s['graspable_loops']}/{s['loops']}",
+            "start poses": s["start_poses"],
+            "accepted (straight)": s["accepted_straight"],
+            "accepted (rrt)": rrt,
+            "rejected": s["rejected"],
+            "hypotheses": s["hypotheses"],
+            **{f"GLI>={t}": f"{100 * s[f'gli>={t}']:.0f} %" for t in GLI_THRESHOLDS},
+            "median GLI": s["median_gli"],
+            "time (s)": s["seconds"],
+        }
+    ]
 
 
-def write_grasp_outputs(result, points, out_dir, figures: bool = True,
-                        provenance: dict | None = None) -> list:
+def write_grasp_outputs(
+    result, points, out_dir, figures: bool = True, provenance: dict | None = None
+) -> list:
     """grasps.json (with ``provenance`` when given) and the figures (start poses, final grasps,
     GLI box plot) into out_dir."""
     from topo_drake import figures as fig
@@ -369,7 +513,9 @@ def write_grasp_outputs(result, points, out_dir, figures: bool = True,
         name = lambda f: out_dir / f  # noqa: E731
         written.append(save_figure(fig.plot_start_poses(result, points), name("start_poses.png")))
         written.append(save_figure(fig.plot_grasps(result, points), name("grasps.png")))
-        written.append(save_figure(fig.plot_grasps(result, points, min_gli=GLI_PARTIAL), name("grasps_gli075.png")))
+        written.append(
+            save_figure(fig.plot_grasps(result, points, min_gli=GLI_PARTIAL), name("grasps_gli075.png"))
+        )
         gli = [h.max_gauss_linking for h in result.hypotheses]
         written.append(save_figure(fig.plot_gli_boxplot({"hypotheses": gli}), name("gli_boxplot.png")))
     return written
@@ -406,18 +552,31 @@ def _grasp(args, tx) -> int:
     from topo_drake.grasp import generate_grasp_hypotheses
     from topo_drake.verify import command as verify_cmd
 
-    status.say(f"grasping around {len(result_loops.graspable_loops)} loop(s) with {args.workers or 'all'} "
-               f"worker(s)")
+    status.say(
+        f"grasping around {len(result_loops.graspable_loops)} loop(s) with {args.workers or 'all'} worker(s)"
+    )
     result = generate_grasp_hypotheses(
-        cloud.points, result_loops, mesh=cloud.mesh, hand=hand.name, approach=args.approach,
-        controller=args.controller, seed=args.seed, workers=args.workers,
-        progress=not args.quiet and sys.stderr.isatty(), meshcat=args.meshcat, verbose=args.verbose > 0,
+        cloud.points,
+        result_loops,
+        mesh=cloud.mesh,
+        hand=hand.name,
+        approach=args.approach,
+        controller=args.controller,
+        seed=args.seed,
+        workers=args.workers,
+        progress=not args.quiet and sys.stderr.isatty(),
+        meshcat=args.meshcat,
+        verbose=args.verbose > 0,
         verify=verify_cmd.options_from_args(args) if args.verify else None,
         scenario=scenario,
-        **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}))
+        **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}),
+    )
     result.input_options = verify_cmd.input_options(args, result_loops, hand.name, args.scenario)
-    say(args, f"{cloud.name}: {len(cloud.points)} points, edge limit {result_loops.epsilon:.4f} m, "
-              f"b1 = {result_loops.betti[1]}, approach {args.approach}, controller {args.controller}")
+    say(
+        args,
+        f"{cloud.name}: {len(cloud.points)} points, edge limit {result_loops.epsilon:.4f} m, "
+        f"b1 = {result_loops.betti[1]}, approach {args.approach}, controller {args.controller}",
+    )
     say(args, format_table(grasp_summary_rows(result)))
     if args.verify:
         say(args, format_table(verify_cmd.verification_rows(result.summary())))
@@ -425,8 +584,9 @@ def _grasp(args, tx) -> int:
         for line in approach_lines(result):
             log.info(line)
     record = provenance(args, cloud, hand=hand.name, scenario=result.input_options.get("scenario"))
-    written = write_grasp_outputs(result, cloud.points, staged, figures=not args.no_figures,
-                                  provenance=record)
+    written = write_grasp_outputs(
+        result, cloud.points, staged, figures=not args.no_figures, provenance=record
+    )
     written = [out_dir / Path(p).name for p in written]
     if args.json:
         data = result.to_dict()
@@ -461,20 +621,31 @@ def add_experiment_parser(subparsers, parents=None):
     if parents is None:
         parents = [_verbosity_parent(False)]
     p = subparsers.add_parser(
-        "experiment", parents=parents, help="reproduce the paper's experiments (Sec. IV)",
+        "experiment",
+        parents=parents,
+        help="reproduce the paper's experiments (Sec. IV)",
         description="Run one of the paper's experiments (or all) and write results/<name>/ with results.json, "
-                    "table.csv, report.md and the figures. scale-sweep: the cup at 40 to 140 per cent (Fig. 6, 7); "
-                    "objects: five objects, both approach modes (Fig. 8, 9); real-mug: the YCB mug from one "
-                    "camera, scaled by 2.5 and at real size (Fig. 10).")
-    p.add_argument("name", choices=EXPERIMENTS + ("all",), metavar="NAME",
-                   help="scale-sweep, objects, real-mug or all")
-    p.add_argument("--quick", action="store_true",
-                   help="reduced versions for CI (fewer scales/objects/points, coarse grasp targets, 2 workers)")
+        "table.csv, report.md and the figures. scale-sweep: the cup at 40 to 140 per cent (Fig. 6, 7); "
+        "objects: five objects, both approach modes (Fig. 8, 9); real-mug: the YCB mug from one "
+        "camera, scaled by 2.5 and at real size (Fig. 10).",
+    )
+    p.add_argument(
+        "name", choices=EXPERIMENTS + ("all",), metavar="NAME", help="scale-sweep, objects, real-mug or all"
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="reduced versions for CI (fewer scales/objects/points, coarse grasp targets, 2 workers)",
+    )
     p.add_argument("--out", metavar="DIR", default="results", help="output folder (default results/)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     g = p.add_argument_group("input")
-    g.add_argument("--points", type=_positive_int, default=None,
-                   help="override the paper's point count (real-mug: visible points)")
+    g.add_argument(
+        "--points",
+        type=_positive_int,
+        default=None,
+        help="override the paper's point count (real-mug: visible points)",
+    )
     g.add_argument("--noise", type=_float, default=None, help="override the paper's noise sigma (m)")
     g.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (default 0)")
     add_loops_arguments(p)
@@ -482,9 +653,13 @@ def add_experiment_parser(subparsers, parents=None):
     for action in p._actions:  # experiments choose their approach modes unless told
         if action.dest == "approach":
             action.default = None
-            action.help = "only this approach mode (default: objects every available mode, the others straight)"
+            action.help = (
+                "only this approach mode (default: objects every available mode, the others straight)"
+            )
         if action.dest == "hand":
-            action.help = "hand model, or several comma-separated (barrett,wsg: a row per hand; default barrett)"
+            action.help = (
+                "hand model, or several comma-separated (barrett,wsg: a row per hand; default barrett)"
+            )
     from topo_drake.verify.command import add_verify_options
 
     add_verify_options(p, flag=True)
@@ -504,12 +679,22 @@ def config_from_args(args):
     for name in hand.split(","):  # one hand or several, comma-separated (a row per hand)
         get_hand(name.strip())
     return ExperimentConfig(
-        quick=args.quick, seed=args.seed, workers=args.workers, controller=args.controller, hand=hand,
-        approaches=(args.approach,) if args.approach else None, segment_length=args.segment_length,
-        epsilon=args.epsilon, exact=args.exact, min_diameter=args.min_diameter, points=args.points,
-        noise=args.noise, figures=not args.no_figures,
+        quick=args.quick,
+        seed=args.seed,
+        workers=args.workers,
+        controller=args.controller,
+        hand=hand,
+        approaches=(args.approach,) if args.approach else None,
+        segment_length=args.segment_length,
+        epsilon=args.epsilon,
+        exact=args.exact,
+        min_diameter=args.min_diameter,
+        points=args.points,
+        noise=args.noise,
+        figures=not args.no_figures,
         progress=not getattr(args, "quiet", False) and sys.stderr.isatty(),
-        verify=_verify_options(args))
+        verify=_verify_options(args),
+    )
 
 
 def _verify_options(args):
@@ -529,8 +714,12 @@ def cmd_experiment(args) -> int:
     config = config_from_args(args)
     names = EXPERIMENTS if args.name == "all" else (args.name,)
     quiet = getattr(args, "quiet", False)
-    command = "topo-drake experiment " + args.name + (" --quick" if args.quick else "") \
+    command = (
+        "topo-drake experiment "
+        + args.name
+        + (" --quick" if args.quick else "")
         + (" --verify" if getattr(args, "verify", False) else "")
+    )
     for name in names:
         with OutputTransaction() as tx:  # each experiment's folder replaced as a whole when complete
             staged = tx.add_folder(Path(args.out) / name, "experiment folder")
@@ -553,9 +742,11 @@ def approach_lines(result) -> list[str]:
     for h in sorted(result.hypotheses + result.rejected, key=lambda h: (h.loop, h.segment)):
         path = getattr(h, "approach_path", None) or []
         how = f"{len(path)} waypoints" if path else "no path"
-        lines.append(f"approach loop {h.loop} segment {h.segment}: start {getattr(h, 'start_kind', '?')}, "
-                     f"{how}, straight line {'free' if h.straight_line_accepted else 'blocked'}, "
-                     f"{'accepted' if h.accepted else 'rejected: ' + str(getattr(h, 'reason', ''))}")
+        lines.append(
+            f"approach loop {h.loop} segment {h.segment}: start {getattr(h, 'start_kind', '?')}, "
+            f"{how}, straight line {'free' if h.straight_line_accepted else 'blocked'}, "
+            f"{'accepted' if h.accepted else 'rejected: ' + str(getattr(h, 'reason', ''))}"
+        )
     return lines
 
 
@@ -597,8 +788,10 @@ def main(argv: list[str] | None = None) -> int:
         _interrupted(signum)
         return interrupts.exit_status(signum)
     except MemoryError:
-        print("topo-drake: error: out of memory; use fewer --points or keep the default downsampling",
-              file=sys.stderr)
+        print(
+            "topo-drake: error: out of memory; use fewer --points or keep the default downsampling",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     except BrokenPipeError:
         return 0

@@ -6,7 +6,6 @@ V-HACD (`vhacdx`), cached on disk by a content hash of the mesh and the paramete
 (directory: $TOPO_DRAKE_CACHE, else ~/.cache/topo-drake).
 """
 
-
 import hashlib
 import json
 import os
@@ -75,9 +74,15 @@ class ConvexDecomposition:
 
     def to_dict(self) -> dict:
         """JSON-ready summary (no vertex data)."""
-        return {"pieces": len(self.pieces), "vertices": int(sum(len(p) for p in self.pieces)),
-                "key": self.key, "params": self.params, "seconds": self.seconds,
-                "from_cache": self.from_cache, "path": str(self.path) if self.path else None}
+        return {
+            "pieces": len(self.pieces),
+            "vertices": int(sum(len(p) for p in self.pieces)),
+            "key": self.key,
+            "params": self.params,
+            "seconds": self.seconds,
+            "from_cache": self.from_cache,
+            "path": str(self.path) if self.path else None,
+        }
 
 
 def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:

@@ -28,10 +28,14 @@ def _step_quaternion(quat, w) -> np.ndarray:
     s = math.sin(0.5 * th) / th if th > 1e-8 else 0.5 - th * th / 48.0  # sin(th/2)/th
     ax, ay, az = s * wx, s * wy, s * wz
     a, b, cc, d = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
-    r = np.array([c * a - ax * b - ay * cc - az * d,
-                  c * b + ax * a + ay * d - az * cc,
-                  c * cc - ax * d + ay * a + az * b,
-                  c * d + ax * cc - ay * b + az * a])
+    r = np.array(
+        [
+            c * a - ax * b - ay * cc - az * d,
+            c * b + ax * a + ay * d - az * cc,
+            c * cc - ax * d + ay * a + az * b,
+            c * d + ax * cc - ay * b + az * a,
+        ]
+    )
     n = math.sqrt(float(r @ r))
     return r / (n if r[0] >= 0 else -n)
 
@@ -54,7 +58,7 @@ class HandCoordinates:
         v_joint = np.array([j.velocity_start() for j in joints])
         # v = M @ [w, v, u_dot]: the reduced tangent -> plant velocities.
         M = np.zeros((self.nv, hand.n_tangent))
-        M[v0:v0 + 6, :6] = np.eye(6)
+        M[v0 : v0 + 6, :6] = np.eye(6)
         M[v_joint, 6:] = hand.coupling
         self.tangent_map = M
         self._coupling_pinv = np.linalg.pinv(hand.coupling)
@@ -70,18 +74,18 @@ class HandCoordinates:
         q = np.zeros(self.nq)
         i = self._q_pose
         if isinstance(pose, RigidTransform):
-            q[i:i + 4] = pose.rotation().ToQuaternion().wxyz()
-            q[i + 4:i + 7] = pose.translation()
+            q[i : i + 4] = pose.rotation().ToQuaternion().wxyz()
+            q[i + 4 : i + 7] = pose.translation()
         else:
             a = np.asarray(pose, dtype=np.float64)
             n2 = float(a[3:] @ a[3:]) if a.shape == (7,) else 0.0
             if math.isfinite(float(a.sum()) + n2) and n2 > 1e-18:
-                q[i:i + 4] = a[3:] / math.sqrt(n2)
-                q[i + 4:i + 7] = a[:3]
+                q[i : i + 4] = a[3:] / math.sqrt(n2)
+                q[i + 4 : i + 7] = a[:3]
             else:
                 X = as_pose(a)  # validates (raises ParameterError) or converts a (4,4) matrix
-                q[i:i + 4] = X.rotation().ToQuaternion().wxyz()
-                q[i + 4:i + 7] = X.translation()
+                q[i : i + 4] = X.rotation().ToQuaternion().wxyz()
+                q[i + 4 : i + 7] = X.translation()
         q[self._q_joint] = self._u_joints(u)
         return q
 
@@ -91,11 +95,11 @@ class HandCoordinates:
         if q.shape != (self.nq,):
             raise ParameterError(f"q must have shape ({self.nq},), got {q.shape}")
         i = self._q_pose
-        quat = q[i:i + 4]
+        quat = q[i : i + 4]
         n2 = float(quat @ quat)
         if not (math.isfinite(n2) and n2 > 1e-18):
             raise ParameterError("q holds a zero or non-finite palm quaternion")
-        return quat / math.sqrt(n2), q[i + 4:i + 7], self._coupling_pinv @ q[self._q_joint]
+        return quat / math.sqrt(n2), q[i + 4 : i + 7], self._coupling_pinv @ q[self._q_joint]
 
     def pose_u_from(self, q) -> tuple[RigidTransform, np.ndarray]:
         """(palm pose X_WP, u (nu,)) from plant positions q (nq,)."""
@@ -105,8 +109,9 @@ class HandCoordinates:
     def _check_step(self, dp) -> np.ndarray:
         dp = np.asarray(dp, dtype=np.float64)
         if dp.shape != (self.hand.n_tangent,) or not math.isfinite(float(dp.sum())):
-            raise ParameterError(f"tangent step must be a finite ({self.hand.n_tangent},) array, "
-                                 f"got {dp.shape}")
+            raise ParameterError(
+                f"tangent step must be a finite ({self.hand.n_tangent},) array, got {dp.shape}"
+            )
         return dp
 
     def integrate(self, pose, u, dp, dt: float = 1.0) -> tuple[RigidTransform, np.ndarray]:
@@ -130,7 +135,7 @@ class HandCoordinates:
         dp = self._check_step(dp)
         out = np.zeros(self.nq)
         i = self._q_pose
-        out[i:i + 4] = _step_quaternion(quat, dp[:3] * dt)
-        out[i + 4:i + 7] = x + dp[3:6] * dt
+        out[i : i + 4] = _step_quaternion(quat, dp[:3] * dt)
+        out[i + 4 : i + 7] = x + dp[3:6] * dt
         out[self._q_joint] = self._u_joints(u + dp[6:] * dt)
         return out

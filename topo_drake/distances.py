@@ -65,11 +65,20 @@ class SignedDistanceResult:
 
     def to_dict(self) -> dict:
         """JSON-ready dict: min distance and the closest pair of each link."""
-        return {"max_distance": self.max_distance, "min_distance": self.min_distance,
-                "links": {n: {"distance": float(self.distances[i]), "other": self.others[i],
-                              "p_hand_W": self.p_hand_W[i].tolist(), "p_other_W": self.p_other_W[i].tolist(),
-                              "normal_W": self.normals_W[i].tolist()}
-                          for n, i in self.per_link().items()}}
+        return {
+            "max_distance": self.max_distance,
+            "min_distance": self.min_distance,
+            "links": {
+                n: {
+                    "distance": float(self.distances[i]),
+                    "other": self.others[i],
+                    "p_hand_W": self.p_hand_W[i].tolist(),
+                    "p_other_W": self.p_other_W[i].tolist(),
+                    "normal_W": self.normals_W[i].tolist(),
+                }
+                for n, i in self.per_link().items()
+            },
+        }
 
 
 def pick_pairs(scene, pairs, include_self: bool, all_pairs: bool) -> list:
@@ -116,6 +125,7 @@ def pick_pairs(scene, pairs, include_self: bool, all_pairs: bool) -> list:
             best[link] = rec
     return keep if all_pairs else list(best.values())
 
+
 def distance_result(scene, ctx, recs: list, max_distance: float) -> SignedDistanceResult:
     """Witness points, normals and Jacobian rows of the picked pairs.
 
@@ -154,9 +164,16 @@ def distance_result(scene, ctx, recs: list, max_distance: float) -> SignedDistan
             M = ev(ctx, bodies[b]).GetAsMatrix34()
             other_W[k] = M[:, :3] @ p_B + M[:, 3]
             rows[k] -= n @ calc(ctx, _kV, frames[b], p_B, W, W)
-    return SignedDistanceResult(max_distance, [name[r[1]] for r in recs],
-                                [name[r[2]] if r[2] >= 0 else "object" for r in recs],
-                                dists, hand_W, other_W, normals, scene._reduce(rows))
+    return SignedDistanceResult(
+        max_distance,
+        [name[r[1]] for r in recs],
+        [name[r[2]] if r[2] >= 0 else "object" for r in recs],
+        dists,
+        hand_W,
+        other_W,
+        normals,
+        scene._reduce(rows),
+    )
 
 
 def object_distance_to_points(scene, points, query_object) -> np.ndarray:

@@ -41,13 +41,18 @@ EXPERIMENTS = ("scale-sweep", "objects", "real-mug")
 #: The paper's numbers (Sec. IV, Fig. 6-10), quoted beside ours in every report.
 PAPER = {
     "scale-sweep": {
-        "scales": [0.4, 0.6, 0.8, 1.0, 1.2, 1.4], "points": 1000, "noise": 0.0, "loops": 1,
-        "start_poses": "11 (60 %) to 15 (100 % and 140 %)", "rejected": "6 to 8 per scale",
+        "scales": [0.4, 0.6, 0.8, 1.0, 1.2, 1.4],
+        "points": 1000,
+        "noise": 0.0,
+        "loops": 1,
+        "start_poses": "11 (60 %) to 15 (100 % and 140 %)",
+        "rejected": "6 to 8 per scale",
         "gli": "60 % fits the hand best; 140 %: one hypothesis with GLI > 1.0; 40 %: low GLI "
-               "(the fingers do not fit through the handle)",
+        "(the fingers do not fit through the handle)",
     },
     "objects": {
-        "points": 2100, "noise": 0.003,
+        "points": 2100,
+        "noise": 0.003,
         "loops": {"chair": 7, "scissors": 2, "double_torus": 2, "toy": 1, "cup": 1},
         "start_poses": {"chair": 165, "scissors": 15, "double_torus": 15, "toy": 38, "cup": 16},
         "gli": "all objects but the toy: a large share of hypotheses with GLI > 1.0",
@@ -70,10 +75,16 @@ MUG_NOISE = 0.001  # m at real size, depth noise added to the visible points (sc
 
 #: The reduced versions (``quick``): what each experiment keeps.
 QUICK = {
-    "scales": (0.6, 1.4), "sweep_points": 500, "objects": ("scissors", "cup"), "object_points": 500,
-    "mug_points": 1200, "segment_length": 0.2, "workers": 2,
+    "scales": (0.6, 1.4),
+    "sweep_points": 500,
+    "objects": ("scissors", "cup"),
+    "object_points": 500,
+    "mug_points": 1200,
+    "segment_length": 0.2,
+    "workers": 2,
     # controller stop rule: windings judged over 100 iterations (paper: 200), at most 600
-    "stop_window": 100, "max_iterations": 600,
+    "stop_window": 100,
+    "max_iterations": 600,
 }
 
 
@@ -113,8 +124,12 @@ class ExperimentConfig:
             self.workers = QUICK["workers"]
         if self.min_diameter is not None and not (np.isfinite(self.min_diameter) and self.min_diameter >= 0):
             raise ParameterError(f"--min-diameter must be >= 0 metres, got {self.min_diameter}")
-        if self.segment_length is not None and not (np.isfinite(self.segment_length) and self.segment_length > 0):
-            raise ParameterError(f"--segment-length must be a positive length in metres, got {self.segment_length}")
+        if self.segment_length is not None and not (
+            np.isfinite(self.segment_length) and self.segment_length > 0
+        ):
+            raise ParameterError(
+                f"--segment-length must be a positive length in metres, got {self.segment_length}"
+            )
         if self.approaches is not None:
             from topo_drake.approaches import APPROACHES
 
@@ -125,7 +140,7 @@ class ExperimentConfig:
         """The hands to run: ``hand`` is one registry name or several, comma-separated."""
         return tuple(h.strip() for h in str(self.hand).split(",") if h.strip())
 
-    def for_hand(self, hand: str) -> "ExperimentConfig":
+    def for_hand(self, hand: str) -> ExperimentConfig:
         """This configuration with one hand."""
         return replace(self, hand=hand)
 
@@ -211,10 +226,15 @@ class RunRecord:
 
     def to_dict(self) -> dict:
         d = {k: v for k, v in asdict(self).items() if k not in ("result", "loops_result", "points")}
-        d.update({"graspable_loops": self.graspable_loops, f"gli>={GLI_PARTIAL}": self.gli_share(GLI_PARTIAL),
-                  f"gli>={GLI_LINKED}": self.gli_share(GLI_LINKED),
-                  f"n_gli>={GLI_LINKED}": self.gli_count(GLI_LINKED),
-                  "median_gli": self.median_gli()})
+        d.update(
+            {
+                "graspable_loops": self.graspable_loops,
+                f"gli>={GLI_PARTIAL}": self.gli_share(GLI_PARTIAL),
+                f"gli>={GLI_LINKED}": self.gli_share(GLI_LINKED),
+                f"n_gli>={GLI_LINKED}": self.gli_count(GLI_LINKED),
+                "median_gli": self.median_gli(),
+            }
+        )
         return d
 
 
@@ -240,16 +260,31 @@ class ExperimentResult:
         return format_table(self.rows)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "title": self.title, "config": self.config, "paper": self.paper,
-                "rows": self.rows, "runs": [r.to_dict() for r in self.runs], "notes": self.notes,
-                "figures": self.figures, "seconds": self.seconds}
+        return {
+            "name": self.name,
+            "title": self.title,
+            "config": self.config,
+            "paper": self.paper,
+            "rows": self.rows,
+            "runs": [r.to_dict() for r in self.runs],
+            "notes": self.notes,
+            "figures": self.figures,
+            "seconds": self.seconds,
+        }
 
 
 # ----------------------------------------------------------------------------- one run
 def _loops_summary(loops_result) -> list[dict]:
-    return [{"length": float(lp.length), "vertices": int(len(lp.vertices)),
-             "inner_diameter": float(getattr(lp, "min_inner_diameter", float("nan"))),
-             "graspable": bool(lp.graspable), "reason": lp.reason} for lp in loops_result.loops]
+    return [
+        {
+            "length": float(lp.length),
+            "vertices": int(len(lp.vertices)),
+            "inner_diameter": float(getattr(lp, "min_inner_diameter", float("nan"))),
+            "graspable": bool(lp.graspable),
+            "reason": lp.reason,
+        }
+        for lp in loops_result.loops
+    ]
 
 
 def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | None = None):
@@ -260,12 +295,14 @@ def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | Non
     md = config.min_diameter if config.min_diameter is not None else min_diameter
     if md is None:
         md = get_hand(config.hand).min_loop_diameter
-    return find_loops(points, epsilon=config.epsilon, exact=config.exact, seed=config.seed,
-                      hand_min_diameter=md)
+    return find_loops(
+        points, epsilon=config.epsilon, exact=config.exact, seed=config.seed, hand_min_diameter=md
+    )
 
 
-def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, approach: str,
-              config: ExperimentConfig) -> RunRecord:
+def grasp_run(
+    label: str, name: str, scale: float, points, loops_result, mesh, approach: str, config: ExperimentConfig
+) -> RunRecord:
     """Procedure 1 on one cloud with the config's grasp options, as a RunRecord.
 
     Args:
@@ -276,21 +313,41 @@ def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, a
     """
     from topo_drake.grasp import generate_grasp_hypotheses
 
-    rec = RunRecord(label=label, object=name, scale=float(scale), approach=approach, n_points=len(points),
-                    epsilon=float(loops_result.epsilon), betti=[int(b) for b in loops_result.betti],
-                    loops=_loops_summary(loops_result), loops_result=loops_result, points=points,
-                    hand=config.hand)
+    rec = RunRecord(
+        label=label,
+        object=name,
+        scale=float(scale),
+        approach=approach,
+        n_points=len(points),
+        epsilon=float(loops_result.epsilon),
+        betti=[int(b) for b in loops_result.betti],
+        loops=_loops_summary(loops_result),
+        loops_result=loops_result,
+        points=points,
+        hand=config.hand,
+    )
     from topo_drake import status
 
-    status.say(f"{label}: {len(points)} points, {len(loops_result.graspable_loops)} graspable loop(s), "
-               f"approach {approach}")
+    status.say(
+        f"{label}: {len(points)} points, {len(loops_result.graspable_loops)} graspable loop(s), "
+        f"approach {approach}"
+    )
     t0 = time.perf_counter()
     try:
         result = generate_grasp_hypotheses(
-            points, loops_result, mesh=mesh, hand=config.hand, approach=approach,
-            controller=config.controller, seed=config.seed, workers=config.workers,
-            progress=config.progress, max_segment_length=config.segment(), stop_rule=config.stop_rule(),
-            verify=config.verify)
+            points,
+            loops_result,
+            mesh=mesh,
+            hand=config.hand,
+            approach=approach,
+            controller=config.controller,
+            seed=config.seed,
+            workers=config.workers,
+            progress=config.progress,
+            max_segment_length=config.segment(),
+            stop_rule=config.stop_rule(),
+            verify=config.verify,
+        )
     except NoLoopsError as exc:
         rec.note = str(exc)
         rec.seconds = time.perf_counter() - t0
@@ -301,16 +358,24 @@ def grasp_run(label: str, name: str, scale: float, points, loops_result, mesh, a
     rec.max_gli = [float(h.max_gauss_linking) for h in result.hypotheses]
     rec.accepted_straight = s.get("accepted_straight")
     if "verified" in s:  # verification shares and GLI AUCs (topo_drake.verify.summary)
-        rec.verification = {k: s[k] for k in ("verified", "caged", "held", "cage_held", "auc_caged",
-                                              "auc_held", "auc_cage_held")}
+        rec.verification = {
+            k: s[k]
+            for k in ("verified", "caged", "held", "cage_held", "auc_caged", "auc_held", "auc_cage_held")
+        }
     reasons: dict = {}
     for h in result.rejected:
         key = re.sub(r"[-+]?\d+\.\d+", "#", h.reason)
         reasons[key] = reasons.get(key, 0) + 1
     rec.rejected_reasons = reasons
     rec.seconds = time.perf_counter() - t0
-    log.info("%s: %d start poses, %d rejected, %d hypotheses in %.1f s", label, rec.start_poses,
-             rec.rejected, rec.hypotheses, rec.seconds)
+    log.info(
+        "%s: %d start poses, %d rejected, %d hypotheses in %.1f s",
+        label,
+        rec.start_poses,
+        rec.rejected,
+        rec.hypotheses,
+        rec.seconds,
+    )
     return rec
 
 
@@ -319,10 +384,16 @@ def _pct(x: float) -> str:
 
 
 def _grasp_columns(r: RunRecord) -> dict:
-    return {"start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
-            f"GLI>={GLI_PARTIAL}": _pct(r.gli_share(GLI_PARTIAL)),
-            f"GLI>={GLI_LINKED}": _pct(r.gli_share(GLI_LINKED)),
-            "median GLI": r.median_gli(), **_verify_columns(r), "time (s)": round(r.seconds, 1)}
+    return {
+        "start poses": r.start_poses,
+        "rejected": r.rejected,
+        "hypotheses": r.hypotheses,
+        f"GLI>={GLI_PARTIAL}": _pct(r.gli_share(GLI_PARTIAL)),
+        f"GLI>={GLI_LINKED}": _pct(r.gli_share(GLI_LINKED)),
+        "median GLI": r.median_gli(),
+        **_verify_columns(r),
+        "time (s)": round(r.seconds, 1),
+    }
 
 
 def _verify_columns(r: RunRecord) -> dict:
@@ -360,22 +431,39 @@ def scale_sweep(config: ExperimentConfig | None = None) -> ExperimentResult:
             r = grasp_run(label, "cup", s, cloud.points, loops, cloud.mesh, approach, config.for_hand(hand))
             runs.append(r)
             diam = ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-"
-            rows.append({"scale": f"{100 * s:.0f} %", **({"hand": hand} if len(hands) > 1 else {}),
-                         "points": r.n_points, "edge limit (cm)": round(100 * r.epsilon, 2),
-                         "loops": len(r.loops), "inner diam. (mm)": diam, **_grasp_columns(r)})
+            rows.append(
+                {
+                    "scale": f"{100 * s:.0f} %",
+                    **({"hand": hand} if len(hands) > 1 else {}),
+                    "points": r.n_points,
+                    "edge limit (cm)": round(100 * r.epsilon, 2),
+                    "loops": len(r.loops),
+                    "inner diam. (mm)": diam,
+                    **_grasp_columns(r),
+                }
+            )
     notes = [
         f"paper: 1 loop at every scale; {PAPER['scale-sweep']['start_poses']} start poses generated, "
         f"{PAPER['scale-sweep']['rejected']} rejected; {PAPER['scale-sweep']['gli']}.",
         "every loop is tried (as the paper); the hand-size filter of `topo-drake grasp` rejects loops whose "
         "inner diameter is below "
-        + ", ".join(f"{1000 * get_hand(h).min_loop_diameter:.0f} mm ({h})" for h in hands) + ".",
+        + ", ".join(f"{1000 * get_hand(h).min_loop_diameter:.0f} mm ({h})" for h in hands)
+        + ".",
         f"approach {approach}, controller {config.controller}, grasp targets every {100 * config.segment():.1f} cm "
         "along the loop.",
     ]
     if config.quick:
         notes.append("quick mode: reduced scales, points and grasp targets; not comparable with the paper.")
-    return ExperimentResult("scale-sweep", "Cup scale sweep (paper Fig. 6 and 7)", runs, rows,
-                            PAPER["scale-sweep"], config.to_dict(), notes, seconds=time.perf_counter() - t0)
+    return ExperimentResult(
+        "scale-sweep",
+        "Cup scale sweep (paper Fig. 6 and 7)",
+        runs,
+        rows,
+        PAPER["scale-sweep"],
+        config.to_dict(),
+        notes,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def objects_experiment(config: ExperimentConfig | None = None) -> ExperimentResult:
@@ -399,27 +487,47 @@ def objects_experiment(config: ExperimentConfig | None = None) -> ExperimentResu
                 label = f"{name}_{approach}" + (f"_{hand}" if len(hands) > 1 else "")
                 r = grasp_run(label, name, 1.0, cloud.points, loops, cloud.mesh, approach, hc)
                 runs.append(r)
-                rows.append({"object": name, **({"hand": hand} if len(hands) > 1 else {}),
-                             "approach": approach, "loops (paper)": PAPER["objects"]["loops"][name],
-                             "loops": f"{r.graspable_loops}/{len(r.loops)}",
-                             "start poses (paper)": PAPER["objects"]["start_poses"][name],
-                             **_grasp_columns(r)})
+                rows.append(
+                    {
+                        "object": name,
+                        **({"hand": hand} if len(hands) > 1 else {}),
+                        "approach": approach,
+                        "loops (paper)": PAPER["objects"]["loops"][name],
+                        "loops": f"{r.graspable_loops}/{len(r.loops)}",
+                        "start poses (paper)": PAPER["objects"]["start_poses"][name],
+                        **_grasp_columns(r),
+                    }
+                )
                 # the straight-line test's verdict on the same starts, beside "hypotheses"
                 rows[-1]["straight-line OK"] = "-" if r.accepted_straight is None else r.accepted_straight
-    notes = [f"paper: {PAPER['objects']['gli']}; the chair loses many start poses to obstruction.",
-             "loops: graspable/found; start poses: generated (accepted + rejected), as the paper counts them.",
-             f"controller {config.controller}, grasp targets every {100 * config.segment():.1f} cm along each loop "
-             "(the paper used the loop's own segments).",
-             "approach modes: " + ", ".join(approaches)
-             + ("" if "rrt" in approaches else " (rrt: not available in this build)")]
+    notes = [
+        f"paper: {PAPER['objects']['gli']}; the chair loses many start poses to obstruction.",
+        "loops: graspable/found; start poses: generated (accepted + rejected), as the paper counts them.",
+        f"controller {config.controller}, grasp targets every {100 * config.segment():.1f} cm along each loop "
+        "(the paper used the loop's own segments).",
+        "approach modes: "
+        + ", ".join(approaches)
+        + ("" if "rrt" in approaches else " (rrt: not available in this build)"),
+    ]
     if config.quick:
-        notes.append("quick mode: two objects, fewer points and grasp targets; not comparable with the paper.")
-    return ExperimentResult("objects", "Five objects (paper Fig. 8 and 9)", runs, rows, PAPER["objects"],
-                            config.to_dict(), notes, seconds=time.perf_counter() - t0)
+        notes.append(
+            "quick mode: two objects, fewer points and grasp targets; not comparable with the paper."
+        )
+    return ExperimentResult(
+        "objects",
+        "Five objects (paper Fig. 8 and 9)",
+        runs,
+        rows,
+        PAPER["objects"],
+        config.to_dict(),
+        notes,
+        seconds=time.perf_counter() - t0,
+    )
 
 
-def partial_view(source: str, target_points: int, camera, scale: float, noise: float, seed: int,
-                 max_rounds: int = 4):
+def partial_view(
+    source: str, target_points: int, camera, scale: float, noise: float, seed: int, max_rounds: int = 4
+):
     """A one-camera view of ``source`` with about ``target_points`` visible points.
 
     Samples the surface densely, keeps the points visible from ``camera`` (hidden point
@@ -470,29 +578,53 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
         r = grasp_run(label, "ycb_mug", s, pts, loops, None, approach, hc)
         r.note = (r.note + f" (samples before the view: {samples})").strip()
         runs.append(r)
-        rows.append({"run": label, **({"hand": hand} if len(hands) > 1 else {}), "scale": s,
-                     "hand filter": "off" if md == 0.0 else "on", "points": r.n_points,
-                     "edge limit (cm)": round(100 * r.epsilon, 2), "loops": f"{r.graspable_loops}/{len(r.loops)}",
-                     "inner diam. (mm)": ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-",
-                     "start poses": r.start_poses, "rejected": r.rejected, "hypotheses": r.hypotheses,
-                     f"GLI>={GLI_LINKED}": r.gli_count(GLI_LINKED),
-                     f"GLI>={GLI_PARTIAL}": r.gli_count(GLI_PARTIAL),
-                     "median GLI": r.median_gli(), **_verify_columns(r), "time (s)": round(r.seconds, 1)})
+        rows.append(
+            {
+                "run": label,
+                **({"hand": hand} if len(hands) > 1 else {}),
+                "scale": s,
+                "hand filter": "off" if md == 0.0 else "on",
+                "points": r.n_points,
+                "edge limit (cm)": round(100 * r.epsilon, 2),
+                "loops": f"{r.graspable_loops}/{len(r.loops)}",
+                "inner diam. (mm)": ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-",
+                "start poses": r.start_poses,
+                "rejected": r.rejected,
+                "hypotheses": r.hypotheses,
+                f"GLI>={GLI_LINKED}": r.gli_count(GLI_LINKED),
+                f"GLI>={GLI_PARTIAL}": r.gli_count(GLI_PARTIAL),
+                "median GLI": r.median_gli(),
+                **_verify_columns(r),
+                "time (s)": round(r.seconds, 1),
+            }
+        )
     p = PAPER["real-mug"]
-    notes = [f"paper: {p['points']} points, scaled by {p['scale']}, {p['loops']} loop, {p['hypotheses']} grasps, "
-             f"{p['gli>=1.0']} of them with GLI >= 1.0.",
-             f"view: camera at {tuple(MUG_CAMERA)} m (real-size frame, scaled with the mug), hidden point removal, "
-             f"depth noise sigma {1000 * sigma:.1f} mm at real size; collision potential from the filtered "
-             "Delaunay mesh (the paper's choice).",
-             "GLI columns here are counts of hypotheses."]
+    notes = [
+        f"paper: {p['points']} points, scaled by {p['scale']}, {p['loops']} loop, {p['hypotheses']} grasps, "
+        f"{p['gli>=1.0']} of them with GLI >= 1.0.",
+        f"view: camera at {tuple(MUG_CAMERA)} m (real-size frame, scaled with the mug), hidden point removal, "
+        f"depth noise sigma {1000 * sigma:.1f} mm at real size; collision potential from the filtered "
+        "Delaunay mesh (the paper's choice).",
+        "GLI columns here are counts of hypotheses.",
+    ]
     for r in runs:
         if r.note:
             notes.append(f"{r.label}: {r.note}")
     if config.quick:
-        notes.append("quick mode: fewer visible points and grasp targets, no run without the hand filter; "
-                     "not comparable with the paper.")
-    return ExperimentResult("real-mug", "Real mug scan, one camera (paper Fig. 10)", runs, rows, PAPER["real-mug"],
-                            config.to_dict(), notes, seconds=time.perf_counter() - t0)
+        notes.append(
+            "quick mode: fewer visible points and grasp targets, no run without the hand filter; "
+            "not comparable with the paper."
+        )
+    return ExperimentResult(
+        "real-mug",
+        "Real mug scan, one camera (paper Fig. 10)",
+        runs,
+        rows,
+        PAPER["real-mug"],
+        config.to_dict(),
+        notes,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 RUNNERS = {"scale-sweep": scale_sweep, "objects": objects_experiment, "real-mug": real_mug}
@@ -518,8 +650,14 @@ def plot_start_counts(labels, generated, rejected, paper=None, title: str = "sta
     ax.bar(x + 0.2, rejected, 0.4, label="rejected", color="tab:red")
     if paper is not None and any(p is not None for p in paper):
         px = [i for i, p in enumerate(paper) if p is not None]
-        ax.scatter(np.asarray(px) - 0.2, [paper[i] for i in px], marker="D", color="k", zorder=3,
-                   label="paper: generated")
+        ax.scatter(
+            np.asarray(px) - 0.2,
+            [paper[i] for i in px],
+            marker="D",
+            color="k",
+            zorder=3,
+            label="paper: generated",
+        )
     ax.set_xticks(x, labels, fontsize=8)
     ax.set_ylabel("start poses")
     ax.set_title(title, fontsize=9)
@@ -547,41 +685,82 @@ def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
             title = f"{key}: {len(r.loops)} loop{'' if len(r.loops) == 1 else 's'}"
             written.append(save_figure(plot.plot_loops(r.loops_result, title=title), path, dpi=110))
         if r.result is not None:
-            written.append(save_figure(fig.plot_start_poses(r.result, r.points), out_dir / f"start_poses_{_slug(r.label)}.png"))
-            written.append(save_figure(fig.plot_grasps(r.result, r.points), out_dir / f"grasps_{_slug(r.label)}.png"))
+            written.append(
+                save_figure(
+                    fig.plot_start_poses(r.result, r.points), out_dir / f"start_poses_{_slug(r.label)}.png"
+                )
+            )
+            written.append(
+                save_figure(fig.plot_grasps(r.result, r.points), out_dir / f"grasps_{_slug(r.label)}.png")
+            )
             t = GLI_LINKED if exp.name == "real-mug" else GLI_PARTIAL
-            written.append(save_figure(fig.plot_grasps(r.result, r.points, min_gli=t),
-                                       out_dir / f"grasps_gli{int(100 * t):03d}_{_slug(r.label)}.png"))
+            written.append(
+                save_figure(
+                    fig.plot_grasps(r.result, r.points, min_gli=t),
+                    out_dir / f"grasps_gli{int(100 * t):03d}_{_slug(r.label)}.png",
+                )
+            )
     if exp.name == "objects":
         for approach in dict.fromkeys(r.approach for r in exp.runs):
             rs = [r for r in exp.runs if r.approach == approach]
             labels = [r.object if len({q.hand for q in rs}) == 1 else f"{r.object} {r.hand}" for r in rs]
-            written.append(save_figure(plot_start_counts(
-                labels, [r.start_poses for r in rs], [r.rejected for r in rs],
-                [PAPER["objects"]["start_poses"].get(r.object) for r in rs],
-                title=f"start poses, approach {approach} (paper Fig. 9 top)"), out_dir / f"start_counts_{approach}.png"))
+            written.append(
+                save_figure(
+                    plot_start_counts(
+                        labels,
+                        [r.start_poses for r in rs],
+                        [r.rejected for r in rs],
+                        [PAPER["objects"]["start_poses"].get(r.object) for r in rs],
+                        title=f"start poses, approach {approach} (paper Fig. 9 top)",
+                    ),
+                    out_dir / f"start_counts_{approach}.png",
+                )
+            )
             several = len({r.hand for r in rs}) > 1
-            written.append(save_figure(fig.plot_gli_boxplot(
-                {(f"{r.object} {r.hand}" if several else r.object): r.max_gli for r in rs},
-                title=f"max GLI, approach {approach} (paper Fig. 9 bottom)"),
-                out_dir / f"gli_boxplot_{approach}.png"))
+            written.append(
+                save_figure(
+                    fig.plot_gli_boxplot(
+                        {(f"{r.object} {r.hand}" if several else r.object): r.max_gli for r in rs},
+                        title=f"max GLI, approach {approach} (paper Fig. 9 bottom)",
+                    ),
+                    out_dir / f"gli_boxplot_{approach}.png",
+                )
+            )
     else:
         labels = [row.get("scale") if exp.name == "scale-sweep" else row["run"] for row in exp.rows]
         labels = [f"{x} {row['hand']}" if "hand" in row else str(x) for x, row in zip(labels, exp.rows)]
         top = "paper Fig. 7 top" if exp.name == "scale-sweep" else "paper Fig. 10"
-        written.append(save_figure(plot_start_counts(labels, [r.start_poses for r in exp.runs],
-                                                     [r.rejected for r in exp.runs], title=f"start poses ({top})"),
-                                   out_dir / "start_counts.png"))
+        written.append(
+            save_figure(
+                plot_start_counts(
+                    labels,
+                    [r.start_poses for r in exp.runs],
+                    [r.rejected for r in exp.runs],
+                    title=f"start poses ({top})",
+                ),
+                out_dir / "start_counts.png",
+            )
+        )
         bottom = "paper Fig. 7 bottom" if exp.name == "scale-sweep" else "paper Fig. 10"
-        written.append(save_figure(fig.plot_gli_boxplot({lab: r.max_gli for lab, r in zip(labels, exp.runs)},
-                                                        title=f"max GLI per hypothesis ({bottom})"),
-                                   out_dir / "gli_boxplot.png"))
+        written.append(
+            save_figure(
+                fig.plot_gli_boxplot(
+                    {lab: r.max_gli for lab, r in zip(labels, exp.runs)},
+                    title=f"max GLI per hypothesis ({bottom})",
+                ),
+                out_dir / "gli_boxplot.png",
+            )
+        )
     verified = [h for r in exp.runs if r.result is not None and r.verification for h in r.result.hypotheses]
     if verified:  # how well GLI predicts the verdicts, all runs of the experiment pooled
         from topo_drake.verify.figures import plot_gli_verdicts
 
-        written.append(save_figure(plot_gli_verdicts(verified, title=f"{exp.title}: GLI against the verdicts"),
-                                   out_dir / "gli_verdicts.png"))
+        written.append(
+            save_figure(
+                plot_gli_verdicts(verified, title=f"{exp.title}: GLI against the verdicts"),
+                out_dir / "gli_verdicts.png",
+            )
+        )
     return written
 
 
@@ -601,8 +780,9 @@ def report_markdown(exp: ExperimentResult, command: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_experiment(exp: ExperimentResult, out_dir: str | Path, command: str = "", folder=None,
-                     provenance: dict | None = None) -> list[Path]:
+def write_experiment(
+    exp: ExperimentResult, out_dir: str | Path, command: str = "", folder=None, provenance: dict | None = None
+) -> list[Path]:
     """Write ``out_dir/<name>/`` (or ``folder``, a staged one): results.json, table.csv,
     report.md, figures, runs/<label>.json; every JSON file gets ``provenance`` when given."""
     from topo_drake.report import ensure_dir, write_csv, write_json

@@ -19,9 +19,24 @@ from pathlib import Path
 
 from topo_drake.errors import InputError
 
-PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2,
-             "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4,
-             "double": 8, "float64": 8}
+PLY_SIZES = {
+    "char": 1,
+    "uchar": 1,
+    "int8": 1,
+    "uint8": 1,
+    "short": 2,
+    "ushort": 2,
+    "int16": 2,
+    "uint16": 2,
+    "int": 4,
+    "uint": 4,
+    "int32": 4,
+    "uint32": 4,
+    "float": 4,
+    "float32": 4,
+    "double": 8,
+    "float64": 8,
+}
 MAX_HEADER = 1 << 16  # bytes; a longer header is not a header
 
 
@@ -34,8 +49,13 @@ def check_file(path: Path, ext: str) -> None:
     size = path.stat().st_size
     if size == 0 and ext not in (".xyz", ".txt", ".csv"):  # an empty text cloud is an empty cloud
         fail(path, "the file is empty")
-    checker = {".ply": check_ply, ".pcd": check_pcd, ".obj": check_obj, ".off": check_off,
-               ".stl": check_stl}.get(ext)
+    checker = {
+        ".ply": check_ply,
+        ".pcd": check_pcd,
+        ".obj": check_obj,
+        ".off": check_off,
+        ".stl": check_stl,
+    }.get(ext)
     if checker is not None:
         checker(path, size)
 
@@ -107,8 +127,11 @@ def check_ply(path: Path, size: int) -> None:
     for _, n, props in elements:
         offset = _binary_element_end(body, offset, n, props, order)
         if offset > len(body):
-            fail(path, f"truncated: the header declares {_declared(elements)}, the file ends first "
-                       f"({len(body)} bytes of data)")
+            fail(
+                path,
+                f"truncated: the header declares {_declared(elements)}, the file ends first "
+                f"({len(body)} bytes of data)",
+            )
 
 
 def _binary_element_end(body: bytes, offset: int, n: int, props, order: str) -> int:
@@ -188,8 +211,9 @@ def check_pcd(path: Path, size: int) -> None:
     elif kind == "binary":
         need = n * sum(s * c for s, c in zip(sizes, count))
         if len(body) < need:
-            fail(path, f"truncated: the header declares {n} points ({need} bytes), "
-                       f"the file holds {len(body)}")
+            fail(
+                path, f"truncated: the header declares {n} points ({need} bytes), the file holds {len(body)}"
+            )
     elif kind != "binary_compressed":
         fail(path, f"unknown PCD DATA type '{kind}'")
 
@@ -216,16 +240,20 @@ def check_obj(path: Path, size: int) -> None:
     if n_v == 0:
         fail(path, "the OBJ file holds no vertices ('v' lines)")
     if n_f == 0:
-        fail(path, f"the OBJ file has {n_v} vertices but no faces ('f' lines); a mesh needs faces "
-                   "(for a point cloud use .xyz, .ply or .pcd)")
+        fail(
+            path,
+            f"the OBJ file has {n_v} vertices but no faces ('f' lines); a mesh needs faces "
+            "(for a point cloud use .xyz, .ply or .pcd)",
+        )
     if biggest > n_v:
         fail(path, f"inconsistent: a face uses vertex {biggest} but the file has {n_v} vertices")
 
 
 def check_off(path: Path, size: int) -> None:
     """The OFF header's vertex and face counts against the lines that follow."""
-    lines = [ln for ln in _text_lines(path.read_bytes(), path)
-             if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = [
+        ln for ln in _text_lines(path.read_bytes(), path) if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     if not lines or not lines[0].strip().upper().endswith("OFF"):
         fail(path, "not an OFF file (no 'OFF' header)")
     rest = lines[0].strip()[3:].split() or (lines[1].split() if len(lines) > 1 else [])
@@ -238,8 +266,10 @@ def check_off(path: Path, size: int) -> None:
         fail(path, f"the OFF file declares {n_v} vertices and no faces; a mesh needs faces")
     have = len(lines) - first
     if have < n_v + n_f:
-        fail(path, f"truncated: the header declares {n_v} vertices and {n_f} faces, "
-                   f"the data holds {have} lines")
+        fail(
+            path,
+            f"truncated: the header declares {n_v} vertices and {n_f} faces, the data holds {have} lines",
+        )
 
 
 def check_stl(path: Path, size: int) -> None:
@@ -254,5 +284,8 @@ def check_stl(path: Path, size: int) -> None:
     if n == 0:
         fail(path, "the STL file declares no triangles")
     if size != 84 + 50 * n:
-        fail(path, f"inconsistent: the header declares {n} triangles ({84 + 50 * n} bytes), "
-                   f"the file has {size} bytes")
+        fail(
+            path,
+            f"inconsistent: the header declares {n} triangles ({84 + 50 * n} bytes), "
+            f"the file has {size} bytes",
+        )

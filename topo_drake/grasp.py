@@ -35,7 +35,6 @@ from topo_drake.workers import default_workers, run_in_workers
 log = logging.getLogger(__name__)
 
 
-
 def subdivide_loop(vertices, max_length: float = MAX_SEGMENT_LENGTH) -> np.ndarray:
     """The closed polygon ``vertices`` (s,3) with every edge split into ceil(len/max_length)
     equal parts: (m,3), m >= s, the same closed curve (so the same linking numbers)."""
@@ -115,10 +114,15 @@ class GraspResult:
         n = len(g)
         graspable = [k for k, lp in enumerate(self.loops.loops) if lp.graspable]
         everything = self.hypotheses + self.rejected
-        out = {"loops": len(self.loops.loops), "graspable_loops": len(graspable),
-               "start_poses": n + len(self.rejected), "rejected": len(self.rejected), "hypotheses": n,
-               "accepted_straight": int(sum(h.straight_line_accepted for h in everything)),
-               "accepted_rrt": n if self.approach == "rrt" else None}
+        out = {
+            "loops": len(self.loops.loops),
+            "graspable_loops": len(graspable),
+            "start_poses": n + len(self.rejected),
+            "rejected": len(self.rejected),
+            "hypotheses": n,
+            "accepted_straight": int(sum(h.straight_line_accepted for h in everything)),
+            "accepted_rrt": n if self.approach == "rrt" else None,
+        }
         for t in GLI_THRESHOLDS:
             out[f"gli>={t}"] = float(np.mean(g >= t)) if n else 0.0
         out["median_gli"] = float(np.median(g)) if n else float("nan")
@@ -131,10 +135,16 @@ class GraspResult:
 
     def to_dict(self) -> dict:
         data = self.loops.to_dict()
-        data.update({"approach": self.approach, "controller": self.controller, "hand": self.hand,
-                     "hypotheses": [h.to_dict() for h in self.hypotheses],
-                     "rejected": [h.to_dict() for h in self.rejected],
-                     "summary": self.summary()})
+        data.update(
+            {
+                "approach": self.approach,
+                "controller": self.controller,
+                "hand": self.hand,
+                "hypotheses": [h.to_dict() for h in self.hypotheses],
+                "rejected": [h.to_dict() for h in self.rejected],
+                "summary": self.summary(),
+            }
+        )
         if self.scenario is not None:
             data["scenario"] = self.scenario
         data["seconds"] = {**data.get("seconds", {}), **{f"grasp_{k}": v for k, v in self.seconds.items()}}
@@ -171,8 +181,9 @@ def segment_seed(seed: int, k: int, i: int) -> int:
     return int((seed * 1_000_003 + k * 10_007 + i) % (2**31 - 1))
 
 
-def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approach: str,
-                  stop_rule=None, seed: int = 0) -> GraspHypothesis:
+def grasp_segment(
+    system, loop_vertices, k: int, i: int, target, surface, approach: str, stop_rule=None, seed: int = 0
+) -> GraspHypothesis:
     """Procedure 1's body for segment i of loop k: start, approach, control, auto-grasp, score."""
     from topo_drake.autograsp import auto_grasp
     from topo_drake.planning import initial_configuration
@@ -184,10 +195,19 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
 
         target = bar_centred(target, surface)
     q0, w0 = initial_configuration(system, target)
-    hyp = GraspHypothesis(loop=k, segment=i, approach=approach, accepted=False,
-                          start_pose=pose_to_list(system.scene.pose_u_from(q0)[0]),
-                          target={"M": target.M.tolist(), "T": target.T.tolist(), "V1": target.V1.tolist(),
-                                  "V2": target.V2.tolist()})
+    hyp = GraspHypothesis(
+        loop=k,
+        segment=i,
+        approach=approach,
+        accepted=False,
+        start_pose=pose_to_list(system.scene.pose_u_from(q0)[0]),
+        target={
+            "M": target.M.tolist(),
+            "T": target.T.tolist(),
+            "V1": target.V1.tolist(),
+            "V2": target.V2.tolist(),
+        },
+    )
     q_control = approach_start(system, target, surface, approach, q0, segment_seed(seed, k, i), hyp)
     if q_control is None:
         hyp.seconds = time.perf_counter() - t0
@@ -218,14 +238,33 @@ def grasp_segment(system, loop_vertices, k: int, i: int, target, surface, approa
 _WORKER: dict = {}
 
 
-def _init_worker(object_mesh, decomposition, hand, controller, params, surface, loops_vertices, stop_rule,
-                 meshcat=False, verbose=False, scenario=None, verify=None):
+def _init_worker(
+    object_mesh,
+    decomposition,
+    hand,
+    controller,
+    params,
+    surface,
+    loops_vertices,
+    stop_rule,
+    meshcat=False,
+    verbose=False,
+    scenario=None,
+    verify=None,
+):
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.planning import configure_ompl_output
 
     configure_ompl_output(verbose)
-    _WORKER["system"] = GraspDiagram(object_mesh, hand=hand, controller=controller, params=params,
-                                     decomposition=decomposition, meshcat=meshcat, scenario=scenario)
+    _WORKER["system"] = GraspDiagram(
+        object_mesh,
+        hand=hand,
+        controller=controller,
+        params=params,
+        decomposition=decomposition,
+        meshcat=meshcat,
+        scenario=scenario,
+    )
     if meshcat:
         log.warning("Meshcat: %s", _WORKER["system"].scene.meshcat.web_url())
     _WORKER["surface"] = surface
@@ -241,8 +280,17 @@ def _init_worker(object_mesh, decomposition, hand, controller, params, surface, 
 
 def _run_item(item):
     k, i, target, approach, seed = item
-    hyp = grasp_segment(_WORKER["system"], _WORKER["loops"][k], k, i, target, _WORKER["surface"], approach,
-                        _WORKER["stop_rule"], seed)
+    hyp = grasp_segment(
+        _WORKER["system"],
+        _WORKER["loops"][k],
+        k,
+        i,
+        target,
+        _WORKER["surface"],
+        approach,
+        _WORKER["stop_rule"],
+        seed,
+    )
     if _WORKER["meshcat"]:  # show the final grasp (meshcat runs in one process)
         _WORKER["system"].show(hyp)
     if hyp.accepted and _WORKER.get("verify"):
@@ -270,9 +318,17 @@ class SegmentWork:
     seconds: float
 
 
-def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: str = APPROACHES.default,
-                     seed: int = 0, max_segment_length: float = MAX_SEGMENT_LENGTH,
-                     scenario: str = "barrett", decomposition=None) -> SegmentWork:
+def prepare_segments(
+    loops_result,
+    chosen: list[int],
+    *,
+    mesh=None,
+    approach: str = APPROACHES.default,
+    seed: int = 0,
+    max_segment_length: float = MAX_SEGMENT_LENGTH,
+    scenario: str = "barrett",
+    decomposition=None,
+) -> SegmentWork:
     """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``
     (``decomposition``: the collision mesh's convex pieces when the caller has them)."""
     from topo_drake.collision import convex_decomposition
@@ -291,17 +347,38 @@ def prepare_segments(loops_result, chosen: list[int], *, mesh=None, approach: st
         frames = segment_frames(subdivide_loop(loop_vertices[k], max_segment_length))
         for i in range(len(frames.M)):
             items.append((k, i, SegmentTarget.from_frames(frames, i), approach, seed))
-    return SegmentWork(surface=surface, collision_mesh=collision_mesh, decomposition=decomposition,
-                       loop_vertices=loop_vertices, items=items, seconds=time.perf_counter() - t0)
+    return SegmentWork(
+        surface=surface,
+        collision_mesh=collision_mesh,
+        decomposition=decomposition,
+        loop_vertices=loop_vertices,
+        items=items,
+        seconds=time.perf_counter() - t0,
+    )
 
 
-def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str | None = None,
-                              approach: str = APPROACHES.default, controller: str = CONTROLLERS.default,
-                              epsilon="auto", seed: int = 0, params=None, workers: int | None = None,
-                              progress: bool = False, loops: list[int] | None = None,
-                              max_segment_length: float = MAX_SEGMENT_LENGTH, stop_rule=None,
-                              meshcat: bool = False, verbose: bool = False,
-                              scenario=None, verify=None, decomposition=None) -> GraspResult:
+def generate_grasp_hypotheses(
+    points,
+    loops_result=None,
+    *,
+    mesh=None,
+    hand: str | None = None,
+    approach: str = APPROACHES.default,
+    controller: str = CONTROLLERS.default,
+    epsilon="auto",
+    seed: int = 0,
+    params=None,
+    workers: int | None = None,
+    progress: bool = False,
+    loops: list[int] | None = None,
+    max_segment_length: float = MAX_SEGMENT_LENGTH,
+    stop_rule=None,
+    meshcat: bool = False,
+    verbose: bool = False,
+    scenario=None,
+    verify=None,
+    decomposition=None,
+) -> GraspResult:
     """Procedure 1 over every graspable loop and its segments.
 
     Args:
@@ -339,44 +416,78 @@ def generate_grasp_hypotheses(points, loops_result=None, *, mesh=None, hand: str
 
     scenario = load_scenario(scenario_for(hand, scenario))
     hand = hand if hand is not None else scenario.hand
-    used = replace(scenario, hand=hand, controller=params if params is not None else scenario.controller,
-                   stop_rule=stop_rule if stop_rule is not None else scenario.stop_rule)
+    used = replace(
+        scenario,
+        hand=hand,
+        controller=params if params is not None else scenario.controller,
+        stop_rule=stop_rule if stop_rule is not None else scenario.stop_rule,
+    )
     APPROACHES.check(approach)
     CONTROLLERS.check(controller)
     t_all = time.perf_counter()
     points = np.asarray(points, dtype=np.float64)
     if loops_result is None:
-        loops_result = find_loops(points, epsilon=epsilon, seed=seed,
-                                  hand_min_diameter=get_hand(hand).min_loop_diameter)
+        loops_result = find_loops(
+            points, epsilon=epsilon, seed=seed, hand_min_diameter=get_hand(hand).min_loop_diameter
+        )
     chosen = [k for k, lp in enumerate(loops_result.loops) if lp.graspable and (loops is None or k in loops)]
     if not chosen:
         note = loops_result.regime_note() if loops_result.regime != "solid" else ""
         found = note or f"{len(loops_result.loops)} loops found, none the hand can close around"
         raise NoLoopsError(f"no graspable loop ({found})")
-    work = prepare_segments(loops_result, chosen, mesh=mesh, approach=approach, seed=seed,
-                            max_segment_length=max_segment_length, scenario=scenario,
-                            decomposition=decomposition)
+    work = prepare_segments(
+        loops_result,
+        chosen,
+        mesh=mesh,
+        approach=approach,
+        seed=seed,
+        max_segment_length=max_segment_length,
+        scenario=scenario,
+        decomposition=decomposition,
+    )
     items = work.items
     n_workers = 1 if meshcat else max(1, min(workers or default_workers(), len(items)))
-    init = (work.collision_mesh, work.decomposition, hand, controller, params, work.surface,
-            work.loop_vertices, stop_rule, meshcat, verbose, scenario, verify)
+    init = (
+        work.collision_mesh,
+        work.decomposition,
+        hand,
+        controller,
+        params,
+        work.surface,
+        work.loop_vertices,
+        stop_rule,
+        meshcat,
+        verbose,
+        scenario,
+        verify,
+    )
     t0 = time.perf_counter()
     results = list(_map(items, init, n_workers, progress))
     t_control = time.perf_counter() - t0
     results.sort(key=lambda h: (h.loop, h.segment))
     return GraspResult(
-        loops=loops_result, hypotheses=[h for h in results if h.accepted],
-        rejected=[h for h in results if not h.accepted], approach=approach, controller=controller,
-        hand=hand, seconds={"setup": work.seconds, "hypotheses": t_control,
-                            "total": time.perf_counter() - t_all, "workers": n_workers},
-        scenario=used.to_dict())
+        loops=loops_result,
+        hypotheses=[h for h in results if h.accepted],
+        rejected=[h for h in results if not h.accepted],
+        approach=approach,
+        controller=controller,
+        hand=hand,
+        seconds={
+            "setup": work.seconds,
+            "hypotheses": t_control,
+            "total": time.perf_counter() - t_all,
+            "workers": n_workers,
+        },
+        scenario=used.to_dict(),
+    )
 
 
 def _map(items, init, n_workers: int, progress: bool):
     """Run the items in one process or a fork pool, each worker building its diagram once."""
     try:
-        yield from run_in_workers(_run_item, items, _init_worker, init, n_workers,
-                                  ("grasps", "segment") if progress else None)
+        yield from run_in_workers(
+            _run_item, items, _init_worker, init, n_workers, ("grasps", "segment") if progress else None
+        )
     finally:
         if _WORKER.get("verify"):
             from topo_drake.verify.verifier import release_worker

@@ -15,6 +15,8 @@ def reject_wide_loops(loops, max_diameter: float) -> list:
     for lp in loops:
         if lp.graspable and lp.min_inner_diameter > max_diameter:
             lp.graspable = False
-            lp.reason = (f"inner diameter {lp.min_inner_diameter * 1000:.0f} mm > hand maximum "
-                         f"{max_diameter * 1000:.0f} mm")
+            lp.reason = (
+                f"inner diameter {lp.min_inner_diameter * 1000:.0f} mm > hand maximum "
+                f"{max_diameter * 1000:.0f} mm"
+            )
     return loops

@@ -136,13 +136,17 @@ def load_points(
     if len(xyz) > DOWNSAMPLE_ABOVE and downsample:
         n_full = len(xyz)
         xyz, spacing = voxel_downsample(xyz, voxel_spacing(sigma, min_loop_diameter))
-        notes.append(f"{n_full} points are more than {DOWNSAMPLE_ABOVE}: reduced to {len(xyz)} by a "
-                     f"{spacing * 1000:.1f} mm voxel grid (--no-downsample keeps them all)")
+        notes.append(
+            f"{n_full} points are more than {DOWNSAMPLE_ABOVE}: reduced to {len(xyz)} by a "
+            f"{spacing * 1000:.1f} mm voxel grid (--no-downsample keeps them all)"
+        )
     xyz, more = validate_points(xyz)
     diagonal = float(np.linalg.norm(xyz.max(axis=0) - xyz.min(axis=0)))
     if diagonal > LARGE_DIAGONAL:
-        more.append(f"the object is {diagonal:.1f} m across, more than a hand grasps; if the input is in "
-                    f"centimetres, use --scale 0.01")
+        more.append(
+            f"the object is {diagonal:.1f} m across, more than a hand grasps; if the input is in "
+            f"centimetres, use --scale 0.01"
+        )
     return PointCloud(points=xyz, mesh=mesh, name=name, notes=notes + more)
 
 
@@ -163,8 +167,10 @@ def _check_parameters(points, noise, scale, view, seed=0) -> None:
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         raise ParameterError(f"--noise must be a finite sigma >= 0 in metres, got {noise}")
     if noise is not None and noise > MAX_NOISE:
-        raise ParameterError(f"--noise {noise:g} is a sigma in metres, larger than a hand-sized object; "
-                             f"for {noise:g} mm use --noise {noise / 1000:g}")
+        raise ParameterError(
+            f"--noise {noise:g} is a sigma in metres, larger than a hand-sized object; "
+            f"for {noise:g} mm use --noise {noise / 1000:g}"
+        )
     if not (np.isfinite(scale) and scale > 0):
         raise ParameterError(f"--scale must be a positive finite factor, got {scale}")
     if view is not None:
@@ -210,8 +216,9 @@ def _read_source(source, object_params):
     except (InputError, PointCloudError):
         raise
     except UnicodeDecodeError as exc:
-        raise InputError(f"cannot read {source}: not UTF-8 or ASCII text (byte at offset {exc.start})") \
-            from exc
+        raise InputError(
+            f"cannot read {source}: not UTF-8 or ASCII text (byte at offset {exc.start})"
+        ) from exc
     except PermissionError as exc:
         raise InputError(f"cannot read {source}: permission denied") from exc
     except MemoryError as exc:
@@ -231,7 +238,7 @@ def _read_cloud(path: Path, ext: str) -> np.ndarray:
         try:
             arr = np.load(path, allow_pickle=False)
         except ValueError:
-            raise InputError(f"cannot read {path}: not a NumPy .npy array of numbers")
+            raise InputError(f"cannot read {path}: not a NumPy .npy array of numbers") from None
     elif ext == ".pcd":
         arr = _read_pcd(path)
     else:
@@ -240,7 +247,9 @@ def _read_cloud(path: Path, ext: str) -> np.ndarray:
     if arr.size == 0:
         return np.zeros((0, 3))
     if arr.ndim != 2 or arr.shape[1] < 3 or not np.issubdtype(arr.dtype, np.number):
-        raise InputError(f"cannot read {path}: expected rows of x y z coordinates, got an array of shape {arr.shape}")
+        raise InputError(
+            f"cannot read {path}: expected rows of x y z coordinates, got an array of shape {arr.shape}"
+        )
     return arr[:, :3].astype(np.float64)
 
 
@@ -256,7 +265,7 @@ def _read_text_cloud(path: Path) -> np.ndarray:
             rows.append([float(f) for f in fields[:3]])
         except ValueError:
             if rows:  # a non-numeric line after data is corruption, not a header
-                raise InputError(f"cannot read {path}: non-numeric line '{line.strip()[:40]}'")
+                raise InputError(f"cannot read {path}: non-numeric line '{line.strip()[:40]}'") from None
             continue
         if len(rows[-1]) < 3:
             raise InputError(f"cannot read {path}: a line has fewer than 3 coordinates")
@@ -304,8 +313,10 @@ def _read_mesh_or_ply_cloud(path: Path):
         raise PointCloudError(f"the mesh in {path} has zero surface area")
     notes = []
     if not loaded.is_watertight:
-        notes.append(f"the mesh in {path} is not watertight (it has holes or open edges); its surface "
-                     f"is sampled as it is")
+        notes.append(
+            f"the mesh in {path} is not watertight (it has holes or open edges); its surface "
+            f"is sampled as it is"
+        )
     return loaded, None, notes
 
 
@@ -333,7 +344,7 @@ def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
         s = np.sqrt(r1)
         a, b, c = 1.0 - s, s * (1.0 - r2), s * r2  # uniform barycentric coordinates
         t = tris[face]
-        out[lo:lo + m] = a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
+        out[lo : lo + m] = a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
     return out
 
 

@@ -54,5 +54,6 @@ def require(n_bytes: float, what: str) -> None:
     """Raise ParameterError when ``n_bytes`` exceed the memory available now."""
     avail = available_bytes()
     if n_bytes > avail:
-        raise ParameterError(f"{what} would need about {_size(n_bytes)} of memory; "
-                             f"{_size(avail)} are available")
+        raise ParameterError(
+            f"{what} would need about {_size(n_bytes)} of memory; {_size(avail)} are available"
+        )

@@ -87,8 +87,9 @@ class OutputTransaction:
             raise ParameterError(f"the {what} output {path} {relation} {which} {r}; choose another path")
         for target, _ in self.files + self.folders:
             if _same(path, target) or _inside(path, target) or _inside(target, path):
-                raise ParameterError(f"the {what} {path} is also another output ({target}); "
-                                     f"give each its own path")
+                raise ParameterError(
+                    f"the {what} {path} is also another output ({target}); give each its own path"
+                )
 
     def _parent(self, path: Path, what: str, create: bool) -> Path:
         parent = path.parent if str(path.parent) else Path(".")
@@ -99,8 +100,9 @@ class OutputTransaction:
             try:
                 parent.mkdir(parents=True)
             except OSError as exc:
-                raise ParameterError(f"cannot create the folder of {what} {path}: "
-                                     f"{exc.strerror or exc}") from exc
+                raise ParameterError(
+                    f"cannot create the folder of {what} {path}: {exc.strerror or exc}"
+                ) from exc
             self.created.extend(missing)  # deepest first
         if not os.access(parent, os.W_OK):
             raise ParameterError(f"cannot write {what} {path}: folder {parent} is not writable")
@@ -127,8 +129,10 @@ class OutputTransaction:
         if path.is_dir():
             foreign = [e.name for e in os.scandir(path) if e.name != MARKER and not _result_entry(e)]
             if foreign and not (path / MARKER).exists():
-                raise ParameterError(f"the {what} {path} holds files topo-drake did not write "
-                                     f"({', '.join(sorted(foreign)[:3])}); choose an empty or new folder")
+                raise ParameterError(
+                    f"the {what} {path} holds files topo-drake did not write "
+                    f"({', '.join(sorted(foreign)[:3])}); choose an empty or new folder"
+                )
         parent = self._parent(path, what, create=True)
         self._lock(parent / f".{path.name}.lock", path)
         staged = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
@@ -144,8 +148,10 @@ class OutputTransaction:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 os.close(fd)
-                raise ParameterError(f"another topo-drake run is writing {path} (lock {lock}); "
-                                     f"wait for it or choose another --out") from None
+                raise ParameterError(
+                    f"another topo-drake run is writing {path} (lock {lock}); "
+                    f"wait for it or choose another --out"
+                ) from None
             try:  # the holder before us may have unlinked the file we locked: lock the current one
                 same = os.fstat(fd).st_ino == os.stat(lock).st_ino
             except FileNotFoundError:

@@ -36,8 +36,10 @@ def local_drake_models() -> Path | None:
         return None
     path = Path(value).expanduser()
     if not (path / "package.xml").is_file():
-        raise InputError(f"{DRAKE_MODELS_ENV}={value}: no package.xml in that folder "
-                         "(it must hold a copy of Drake's drake_models package)")
+        raise InputError(
+            f"{DRAKE_MODELS_ENV}={value}: no package.xml in that folder "
+            "(it must hold a copy of Drake's drake_models package)"
+        )
     return path
 
 

@@ -19,8 +19,13 @@ import numpy as np
 
 from topo_drake import __version__
 
-DISTRIBUTIONS = {"drake": ("drake",), "numpy": ("numpy",), "scipy": ("scipy",), "ompl": ("ompl",),
-                 "open3d": ("open3d", "open3d-cpu")}
+DISTRIBUTIONS = {
+    "drake": ("drake",),
+    "numpy": ("numpy",),
+    "scipy": ("scipy",),
+    "ompl": ("ompl",),
+    "open3d": ("open3d", "open3d-cpu"),
+}
 
 
 def versions() -> dict:
@@ -79,8 +84,11 @@ def provenance(args, cloud=None, argv=None, **extra) -> dict:
         noise = 0.0
     record = {
         "command": "topo-drake " + shlex.join(argv),
-        "input": (describe_input(args.input, getattr(cloud, "mesh", None), getattr(args, "scale", 1.0))
-                  if hasattr(args, "input") else None),
+        "input": (
+            describe_input(args.input, getattr(cloud, "mesh", None), getattr(args, "scale", 1.0))
+            if hasattr(args, "input")
+            else None
+        ),
         "seed": getattr(args, "seed", 0),
         "points": points,
         "points_used": None if cloud is None else len(cloud.points),

@@ -24,7 +24,6 @@ Built-in scenarios live in the package (``topo_drake/scenarios/*.yaml``, found w
 tree a result records, and ``scenario_from_dict`` loads it back.
 """
 
-
 import copy
 import re
 from dataclasses import dataclass, field, fields
@@ -170,8 +169,7 @@ def _parse(text: str, where: str, default_name: str) -> Scenario:
         raise InputError(f"scenario file {where}: '{CHILD_NAME}' must be a mapping")
     extra = sorted(set(raw) - {CHILD_NAME})
     if extra:
-        raise InputError(f"scenario file {where}: unknown top-level key {extra[0]!r} "
-                         f"(only '{CHILD_NAME}')")
+        raise InputError(f"scenario file {where}: unknown top-level key {extra[0]!r} (only '{CHILD_NAME}')")
     try:
         sc = yaml_load_typed(schema=Scenario, data=text, child_name=CHILD_NAME, defaults=Scenario())
     except RuntimeError as exc:
@@ -184,8 +182,10 @@ def _parse(text: str, where: str, default_name: str) -> Scenario:
         detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"scenario file {where}: a value has the wrong type ({detail})") from None
     if sc.planner.planner not in PLANNERS:
-        raise InputError(f"scenario file {where}: planner.planner must be one of {', '.join(PLANNERS)}, "
-                         f"got {sc.planner.planner!r}")
+        raise InputError(
+            f"scenario file {where}: planner.planner must be one of {', '.join(PLANNERS)}, "
+            f"got {sc.planner.planner!r}"
+        )
     try:
         sc.controller.check()
         sc.stop_rule.check()
@@ -210,8 +210,9 @@ def load_scenario(source: str | Path | Scenario = "barrett") -> Scenario:
         return _parse(builtin.read_text(), f"{text}.yaml (built-in)", text)
     path = Path(text)
     if not path.is_file():
-        raise InputError(f"unknown scenario {text!r}; available: {', '.join(scenario_names())} "
-                         "or a scenario YAML file")
+        raise InputError(
+            f"unknown scenario {text!r}; available: {', '.join(scenario_names())} or a scenario YAML file"
+        )
     try:
         content = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:

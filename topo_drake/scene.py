@@ -70,8 +70,10 @@ def _as_mesh(obj) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(obj.vertices, dtype=np.float64), np.asarray(obj.faces, dtype=np.int64)
     if isinstance(obj, tuple) and len(obj) == 2:
         return np.asarray(obj[0], dtype=np.float64), np.asarray(obj[1], dtype=np.int64)
-    raise GeometryError("object must be a trimesh.Trimesh or a (vertices, faces) pair; for a point "
-                        "cloud build its boundary surface first (FilteredComplex.boundary_surface)")
+    raise GeometryError(
+        "object must be a trimesh.Trimesh or a (vertices, faces) pair; for a point "
+        "cloud build its boundary surface first (FilteredComplex.boundary_surface)"
+    )
 
 
 def _obj_text(v: np.ndarray, f: np.ndarray) -> str:
@@ -100,10 +102,18 @@ class HandScene(HandCoordinates):
             to the queries yourself.
     """
 
-    def __init__(self, object_mesh=None, scenario: str | Path | Scenario | None = None, *,
-                 hand: str | Hand | None = None, vhacd: dict | None = None,
-                 decomposition: ConvexDecomposition | None = None, meshcat=False, meshcat_params=None,
-                 builder: DiagramBuilder | None = None):
+    def __init__(
+        self,
+        object_mesh=None,
+        scenario: str | Path | Scenario | None = None,
+        *,
+        hand: str | Hand | None = None,
+        vhacd: dict | None = None,
+        decomposition: ConvexDecomposition | None = None,
+        meshcat=False,
+        meshcat_params=None,
+        builder: DiagramBuilder | None = None,
+    ):
         self.scenario = load_scenario(scenario_for(hand, scenario))
         self.hand: Hand = get_hand(hand if hand is not None else self.scenario.hand)
         own = builder is None
@@ -129,15 +139,17 @@ class HandScene(HandCoordinates):
         if not own:
             self._to_pose = builder.AddSystem(MultibodyPositionToGeometryPose(plant))
             self._to_pose.set_name("position_to_geometry_pose")
-            builder.Connect(self._to_pose.get_output_port(),
-                            scene_graph.get_source_pose_port(plant.get_source_id()))
+            builder.Connect(
+                self._to_pose.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id())
+            )
         self.meshcat = None
         if meshcat is not False and meshcat is not None:
             from pydrake.geometry import MeshcatVisualizer, StartMeshcat
 
             self.meshcat = StartMeshcat() if meshcat is True else meshcat
-            MeshcatVisualizer.AddToBuilder(builder, scene_graph, self.meshcat, *(
-                [meshcat_params] if meshcat_params is not None else []))
+            MeshcatVisualizer.AddToBuilder(
+                builder, scene_graph, self.meshcat, *([meshcat_params] if meshcat_params is not None else [])
+            )
         self.diagram = None
         if own:
             self.diagram = builder.Build()
@@ -174,14 +186,17 @@ class HandScene(HandCoordinates):
         try:
             ProcessModelDirectives(self.scenario.model_directives(), self.plant, parser)
         except RuntimeError as exc:
-            raise InputError(f"scenario {self.scenario.name!r}: Drake could not load the models "
-                             f"({str(exc).splitlines()[0]})") from None
+            raise InputError(
+                f"scenario {self.scenario.name!r}: Drake could not load the models "
+                f"({str(exc).splitlines()[0]})"
+            ) from None
         finally:
             drake_log.removeHandler(handler)
         self.parse_log = records
         if not self.plant.HasModelInstanceNamed(self.scenario.hand_model_instance):
-            raise InputError(f"scenario {self.scenario.name!r} has no model instance "
-                             f"{self.scenario.hand_model_instance!r}")
+            raise InputError(
+                f"scenario {self.scenario.name!r} has no model instance {self.scenario.hand_model_instance!r}"
+            )
         self.hand_instance = self.plant.GetModelInstanceByName(self.scenario.hand_model_instance)
         for name, parent, p_PF in self.hand.fixed_frames:  # control-curve vertices the model lacks
             frame = self.plant.GetFrameByName(parent, self.hand_instance)
@@ -198,13 +213,18 @@ class HandScene(HandCoordinates):
         props = ProximityProperties()
         for i, piece in enumerate(decomposition.pieces):
             gid = self.plant.RegisterCollisionGeometry(
-                world, RigidTransform(), Convex(np.ascontiguousarray(piece.T), f"object_piece_{i}"),
-                f"object_piece_{i}", props)
+                world,
+                RigidTransform(),
+                Convex(np.ascontiguousarray(piece.T), f"object_piece_{i}"),
+                f"object_piece_{i}",
+                props,
+            )
             self.object_geometry_ids.append(gid)
         mem = InMemoryMesh()
         mem.mesh_file = MemoryFile(_obj_text(v, f), ".obj", "object.obj")
-        self.plant.RegisterVisualGeometry(world, RigidTransform(), Mesh(mem), "object_visual",
-                                          np.array([0.8, 0.6, 0.3, 1.0]))
+        self.plant.RegisterVisualGeometry(
+            world, RigidTransform(), Mesh(mem), "object_visual", np.array([0.8, 0.6, 0.3, 1.0])
+        )
         self.object_mesh = (v, f)
 
     def _index_hand(self) -> None:
@@ -245,8 +265,9 @@ class HandScene(HandCoordinates):
         groups: dict[int, list[int]] = {}
         for k, b in enumerate(kin_b[:-1]):
             groups.setdefault(b, []).append(k)
-        self._kin_groups = [(self._body_frames[b], np.ascontiguousarray(self._kin_h[ks, :3].T))
-                            for b, ks in groups.items()]
+        self._kin_groups = [
+            (self._body_frames[b], np.ascontiguousarray(self._kin_h[ks, :3].T)) for b, ks in groups.items()
+        ]
         self._kin_order = np.argsort(np.concatenate([ks for ks in groups.values()]))
         self._palm_group = [(self._body_frames[kin_b[n]], self._kin_h[n:, :3].T.copy())]
         # Hand collision geometries: code g >= 0 (row of the per-geometry arrays); object pieces -1.
@@ -278,11 +299,16 @@ class HandScene(HandCoordinates):
         ``signed_distance(include_self=True)`` asks for the non-adjacent hand pairs one by one."""
         hand_ids = list(self.geometry_link)
         self.scene_graph.collision_filter_manager().Apply(
-            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_ids)))
+            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_ids))
+        )
         gl = self.geometry_link
         adjacent = {frozenset(p) for p in self.hand.adjacent_links}
-        self._self_pairs = [(a, b) for i, a in enumerate(hand_ids) for b in hand_ids[i + 1:]
-                            if gl[a] != gl[b] and frozenset((gl[a], gl[b])) not in adjacent]
+        self._self_pairs = [
+            (a, b)
+            for i, a in enumerate(hand_ids)
+            for b in hand_ids[i + 1 :]
+            if gl[a] != gl[b] and frozenset((gl[a], gl[b])) not in adjacent
+        ]
 
     def set_configuration(self, pose, u, plant_context=None) -> np.ndarray:
         """Set p = (pose, u) in the plant context (default: the scene's); returns q (nq,)."""
@@ -385,8 +411,14 @@ class HandScene(HandCoordinates):
             raise ParameterError("this scene was added to an external builder: pass query_object explicitly")
         return self.scene_graph.get_query_output_port().Eval(self.sg_context)
 
-    def signed_distance(self, max_distance: float = 0.01, query_object=None, plant_context=None,
-                        include_self: bool = False, all_pairs: bool = False) -> SignedDistanceResult:
+    def signed_distance(
+        self,
+        max_distance: float = 0.01,
+        query_object=None,
+        plant_context=None,
+        include_self: bool = False,
+        all_pairs: bool = False,
+    ) -> SignedDistanceResult:
         """Signed distances hand-object (and hand-hand if include_self) within max_distance (m).
 
         By default one pair per hand link (its closest geometry), so K <= number of links;
@@ -402,8 +434,9 @@ class HandScene(HandCoordinates):
         pairs = qo.ComputeSignedDistancePairwiseClosestPoints(max_distance)
         if include_self:  # filtered out of the pairwise query: ask pair by pair
             pair = qo.ComputeSignedDistancePairClosestPoints
-            pairs = list(pairs) + [p for p in (pair(a, b) for a, b in self._self_pairs)
-                                   if p.distance <= max_distance]
+            pairs = list(pairs) + [
+                p for p in (pair(a, b) for a, b in self._self_pairs) if p.distance <= max_distance
+            ]
         recs = pick_pairs(self, pairs, include_self, all_pairs)
         return distance_result(self, ctx, recs, float(max_distance))
 

@@ -17,8 +17,9 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def run_in_workers(run, items, initializer, initargs, n_workers: int,
-                   progress: tuple[str, str] | None = None):
+def run_in_workers(
+    run, items, initializer, initargs, n_workers: int, progress: tuple[str, str] | None = None
+):
     """Yield ``run(item)`` for every item: in this process (``initializer(*initargs)`` called
     once) when ``n_workers`` is 1, in item order; else from a fork pool of ``n_workers``
     processes, each initialised once, in completion order.

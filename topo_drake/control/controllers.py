@@ -22,7 +22,6 @@ enforced by projecting dp onto those half-spaces.
 One update is one control iteration of ``period`` seconds of simulated time.
 """
 
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,8 +138,9 @@ class TopologyController(LeafSystem):
         nq = scene.plant.num_positions()
         self.DeclareVectorInputPort("task_coordinates", self.l + 3)
         self.DeclareAbstractInputPort("task_jacobian", AbstractValue.Make(np.zeros((self.l + 3, self.n_t))))
-        self.DeclareAbstractInputPort("collision_pairs",
-                                      AbstractValue.Make((np.zeros(0), np.zeros((0, self.n_t)))))
+        self.DeclareAbstractInputPort(
+            "collision_pairs", AbstractValue.Make((np.zeros(0), np.zeros((0, self.n_t))))
+        )
         self._q_index = self.DeclareDiscreteState(nq)
         self._info_index = self.DeclareDiscreteState(2)
         self.DeclareStateOutputPort("hand_positions", self._q_index)
@@ -171,7 +171,8 @@ class TopologyController(LeafSystem):
         distances, rows = self.get_input_port(2).Eval(context)
         dp = self.safe_step(dp * self._moving, distances, rows * self._moving)
         discrete_state.get_mutable_vector(self._q_index).SetFromVector(
-            self.scene.integrate_q(q, dp, self.params.period))
+            self.scene.integrate_q(q, dp, self.params.period)
+        )
         n = context.get_discrete_state(self._info_index).get_value()[0]
         discrete_state.get_mutable_vector(self._info_index).SetFromVector([n + 1.0, 1.0 if ok else 0.0])
 
@@ -249,8 +250,9 @@ class DiffIKController(TopologyController):
         self._lower = np.concatenate([-big, hand.u_lower])
         self._upper = np.concatenate([big, hand.u_upper])
         self._dik.set_joint_position_limits((self._lower, self._upper))
-        vmax = np.concatenate([np.full(3, p.max_angular_speed), np.full(3, p.max_speed),
-                               p.finger_speed(hand)])
+        vmax = np.concatenate(
+            [np.full(3, p.max_angular_speed), np.full(3, p.max_speed), p.finger_speed(hand)]
+        )
         self._dik.set_joint_velocity_limits((-vmax, vmax))
         self._dik.set_nominal_joint_position(np.zeros(self.n_t))
         self._dik.set_joint_centering_gain(np.zeros((self.n_t, self.n_t)))
@@ -263,8 +265,9 @@ class DiffIKController(TopologyController):
     def step(self, gamma, J, u):
         V = self.params.gains(self.l) * task_error(gamma, self.l, self.params.delta)
         self._q_local[6:] = np.clip(u, self.scene.hand.u_lower, self.scene.hand.u_upper)
-        result = DoDifferentialInverseKinematics(self._q_local, self._v0, V, np.ascontiguousarray(J),
-                                                 self._dik)
+        result = DoDifferentialInverseKinematics(
+            self._q_local, self._v0, V, np.ascontiguousarray(J), self._dik
+        )
         no_solution = result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound
         if no_solution or result.joint_velocities is None:
             return np.zeros(self.n_t), False

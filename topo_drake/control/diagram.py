@@ -65,21 +65,39 @@ class GraspDiagram:
         meshcat_params: that visualizer's MeshcatVisualizerParams (publish period etc.).
     """
 
-    def __init__(self, object_mesh, hand: str | None = None, controller: str = "diffik",
-                 params: ControllerParams | None = None, decomposition=None,
-                 scenario=None, meshcat=False, meshcat_params=None):
+    def __init__(
+        self,
+        object_mesh,
+        hand: str | None = None,
+        controller: str = "diffik",
+        params: ControllerParams | None = None,
+        decomposition=None,
+        scenario=None,
+        meshcat=False,
+        meshcat_params=None,
+    ):
         builder = DiagramBuilder()
         scenario = load_scenario(scenario_for(hand, scenario))
-        self.scene = HandScene(object_mesh, scenario, hand=hand, decomposition=decomposition,
-                               builder=builder, meshcat=meshcat, meshcat_params=meshcat_params)
+        self.scene = HandScene(
+            object_mesh,
+            scenario,
+            hand=hand,
+            decomposition=decomposition,
+            builder=builder,
+            meshcat=meshcat,
+            meshcat_params=meshcat_params,
+        )
         self.scenario = scenario
         params = (params if params is not None else scenario.controller).check()
         self.stop_rule = scenario.stop_rule
         self.planner_options = scenario.planner.to_kwargs()
         sg = self.scene.scene_graph
         support = scenario.signed_distance
-        self.task_map = builder.AddSystem(TopologyTaskMap(self.scene, d0=support.collision_distance,
-                                                          safety_distance=support.safety_distance))
+        self.task_map = builder.AddSystem(
+            TopologyTaskMap(
+                self.scene, d0=support.collision_distance, safety_distance=support.safety_distance
+            )
+        )
         self.controller = builder.AddSystem(make_controller(controller, self.scene, params))
         q_out = self.controller.GetOutputPort("hand_positions")
         builder.Connect(q_out, self.scene.get_positions_input_port())
@@ -111,8 +129,9 @@ class GraspDiagram:
     def signed_distance(self, q, max_distance: float, include_self: bool = False):
         """Scene signed distances (``SignedDistanceResult``) at q (nq,)."""
         self.set_q(q)
-        return self.scene.signed_distance(max_distance, query_object=self.query_object(),
-                                          include_self=include_self)
+        return self.scene.signed_distance(
+            max_distance, query_object=self.query_object(), include_self=include_self
+        )
 
     def task_coordinates(self, q, target) -> np.ndarray:
         """Gamma(q) (l+3,) for the segment ``target``."""
@@ -161,10 +180,14 @@ class GraspDiagram:
         finally:
             self.simulator.clear_monitor()
         windings = stop.windings
-        return ControlRun(q=self.control_iterates()[stop.safe_index].copy(),
-                          iterations=controller.iterations(ctx),
-                          reason=stop.reason, windings=windings[: stop.safe_index + 1],
-                          seconds=time.perf_counter() - t0, index=stop.safe_index)
+        return ControlRun(
+            q=self.control_iterates()[stop.safe_index].copy(),
+            iterations=controller.iterations(ctx),
+            reason=stop.reason,
+            windings=windings[: stop.safe_index + 1],
+            seconds=time.perf_counter() - t0,
+            index=stop.safe_index,
+        )
 
     def control_iterates(self) -> np.ndarray:
         """(n, nq) plant positions of the last run's control iterations (row k: after update k)."""

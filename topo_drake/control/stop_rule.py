@@ -6,7 +6,6 @@ consumes them in order, so the decision depends on the control iterations only, 
 many simulator steps (for example a visualizer's publish events) lie between them.
 """
 
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,8 +35,9 @@ class StopRule:
         """This, after checking the counts are positive and the tolerances non-negative (ParameterError)."""
         for name in ("window", "max_iterations", "stuck_iterations"):
             if not getattr(self, name) >= 1:
-                raise ParameterError(f"stop_rule {name} must be a positive number of iterations, "
-                                     f"got {getattr(self, name)}")
+                raise ParameterError(
+                    f"stop_rule {name} must be a positive number of iterations, got {getattr(self, name)}"
+                )
         for name in ("min_gain", "max_penetration"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):

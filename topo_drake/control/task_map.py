@@ -64,8 +64,12 @@ class SegmentTarget:
     @classmethod
     def from_frames(cls, frames, i: int) -> SegmentTarget:
         """Segment i of a ``SegmentFrames`` (arrays M, T, V1, V2 of shape (s, 3))."""
-        return cls(np.asarray(frames.M[i], float), np.asarray(frames.T[i], float),
-                   np.asarray(frames.V1[i], float), np.asarray(frames.V2[i], float))
+        return cls(
+            np.asarray(frames.M[i], float),
+            np.asarray(frames.T[i], float),
+            np.asarray(frames.V1[i], float),
+            np.asarray(frames.V2[i], float),
+        )
 
 
 def _smooth_abs(s: np.ndarray, eps: float = SMOOTH_ABS_EPS):
@@ -88,8 +92,14 @@ def collision_potential(distances: np.ndarray, jacobian: np.ndarray, d0: float =
     return c, grad
 
 
-def evaluate_task_map(scene, target: SegmentTarget, plant_context, query_object,
-                      d0: float = COLLISION_DISTANCE, safety_distance: float = SAFETY_DISTANCE):
+def evaluate_task_map(
+    scene,
+    target: SegmentTarget,
+    plant_context,
+    query_object,
+    d0: float = COLLISION_DISTANCE,
+    safety_distance: float = SAFETY_DISTANCE,
+):
     """Gamma(p) (l+3,), J_Gamma(p) (l+3, 6+nu) and the signed distances at ``plant_context``.
 
     Args:
@@ -97,8 +107,9 @@ def evaluate_task_map(scene, target: SegmentTarget, plant_context, query_object,
         target: the segment frame.
         plant_context: plant context holding q; query_object: SceneGraph QueryObject at the same q.
     """
-    curves, jacs, x_palm, J_palm, sd = scene.task_kinematics(plant_context, query_object,
-                                                             max(d0, safety_distance))
+    curves, jacs, x_palm, J_palm, sd = scene.task_kinematics(
+        plant_context, query_object, max(d0, safety_distance)
+    )
     basis = np.stack([target.V1, target.V2])
     l = len(curves)
     n_t = scene.hand.n_tangent
@@ -201,8 +212,13 @@ class TopologyTaskMap(LeafSystem):
         safety_distance: pairs within this distance (m) go to ``collision_pairs``.
     """
 
-    def __init__(self, scene, target: SegmentTarget | None = None, d0: float = COLLISION_DISTANCE,
-                 safety_distance: float = SAFETY_DISTANCE):
+    def __init__(
+        self,
+        scene,
+        target: SegmentTarget | None = None,
+        d0: float = COLLISION_DISTANCE,
+        safety_distance: float = SAFETY_DISTANCE,
+    ):
         super().__init__()
         self.set_name("topology_task_map")
         self._scene = scene
@@ -214,23 +230,36 @@ class TopologyTaskMap(LeafSystem):
         qo_port = self.DeclareAbstractInputPort("query_object", AbstractValue.Make(QueryObject()))
         default = target.to_vector() if target is not None else np.zeros(12)
         self._target_index = self.DeclareNumericParameter(BasicVector(default))
+
         def allocate():  # one scratch plant context per context of this system
             return AbstractValue.Make(_Evaluation(scene.plant.CreateDefaultContext()))
 
         self._cache = self.DeclareCacheEntry(
-            "topology task map evaluation", ValueProducer(allocate=allocate, calc=self._calc_evaluation),
-            {self.input_port_ticket(q_port.get_index()), self.input_port_ticket(qo_port.get_index()),
-             self.numeric_parameter_ticket(NumericParameterIndex(self._target_index))})
+            "topology task map evaluation",
+            ValueProducer(allocate=allocate, calc=self._calc_evaluation),
+            {
+                self.input_port_ticket(q_port.get_index()),
+                self.input_port_ticket(qo_port.get_index()),
+                self.numeric_parameter_ticket(NumericParameterIndex(self._target_index)),
+            },
+        )
         n_t = scene.hand.n_tangent
-        self.DeclareVectorOutputPort("task_coordinates", self._l + 3, self._calc_gamma,
-                                     {self._cache.ticket()})
+        self.DeclareVectorOutputPort(
+            "task_coordinates", self._l + 3, self._calc_gamma, {self._cache.ticket()}
+        )
         self.DeclareAbstractOutputPort(
-            "task_jacobian", lambda: AbstractValue.Make(np.zeros((self._l + 3, n_t))), self._calc_jacobian,
-            {self._cache.ticket()})
+            "task_jacobian",
+            lambda: AbstractValue.Make(np.zeros((self._l + 3, n_t))),
+            self._calc_jacobian,
+            {self._cache.ticket()},
+        )
         self.DeclareVectorOutputPort("min_distance", 1, self._calc_min_distance, {self._cache.ticket()})
         self.DeclareAbstractOutputPort(
-            "collision_pairs", lambda: AbstractValue.Make((np.zeros(0), np.zeros((0, n_t)))),
-            self._calc_pairs, {self._cache.ticket()})
+            "collision_pairs",
+            lambda: AbstractValue.Make((np.zeros(0), np.zeros((0, n_t)))),
+            self._calc_pairs,
+            {self._cache.ticket()},
+        )
 
     @property
     def num_windings(self) -> int:
@@ -247,8 +276,9 @@ class TopologyTaskMap(LeafSystem):
         self._scene.plant.SetPositions(ev.plant_context, q)
         target = SegmentTarget.from_vector(context.get_numeric_parameter(self._target_index).get_value())
         query_object = self.get_input_port(1).Eval(context)
-        ev.result = evaluate_task_map(self._scene, target, ev.plant_context, query_object, self._d0,
-                                      self._safety)
+        ev.result = evaluate_task_map(
+            self._scene, target, ev.plant_context, query_object, self._d0, self._safety
+        )
 
     def _evaluate(self, context):
         return self._cache.Eval(context).result

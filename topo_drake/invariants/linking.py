@@ -83,7 +83,7 @@ def _linking_rows_grad(P, Q):
             gA1, gB, gC1 = _tri_grad(A, B, C, LA, LB, LC, N, D1)
             gA2, gC2, gD = _tri_grad(A, C, D, LA, LC, LD, N, D2)
             grad[r0:r1] += (gA1 + gA2 + gD).sum(axis=2).T  # P_i moves A and D
-            grad[r0 + 1:r1 + 1] += (gB + gC1 + gC2).sum(axis=2).T  # P_{i+1} moves B, C
+            grad[r0 + 1 : r1 + 1] += (gB + gC1 + gC2).sum(axis=2).T  # P_{i+1} moves B, C
     return rows, grad
 
 
@@ -119,7 +119,7 @@ def _normalized_small(curves, closes, limit: int = SMALL_PAIRS):
     allp = (allp - 0.5 * (lo + hi)) / scale
     out, k = [], 0
     for m in sizes:
-        out.append(allp[k:k + m])
+        out.append(allp[k : k + m])
         k += m
     return out, scale
 
@@ -160,8 +160,7 @@ def gauss_linking_gradient(curve_a, curve_b, closed_a: bool = False, closed_b: b
     Returns:
         (value float, grad (na, 3)) with grad in 1/metre.
     """
-    fast = _normalized_small((as_float(curve_a), as_float(curve_b)), (closed_a, closed_b),
-                             limit=BLOCK)
+    fast = _normalized_small((as_float(curve_a), as_float(curve_b)), (closed_a, closed_b), limit=BLOCK)
     if fast is not None:
         (a, b), scale = fast
     else:
@@ -207,7 +206,7 @@ def gauss_linking_many(curves, loop, closed_a: bool = False, closed_b: bool = Tr
             return np.zeros(0)
         (flat, b), _ = normalize(x.reshape(-1, 3), b)
     valid = np.ones(k * n - 1, dtype=bool)
-    valid[n - 1::n] = False  # rows c n + n - 1 bridge curve c to curve c + 1
+    valid[n - 1 :: n] = False  # rows c n + n - 1 bridge curve c to curve c + 1
     rows = linking_rows(flat, b, valid)
     rows = np.append(rows, 0.0).reshape(k, n)[:, : n - 1]
     return -rows.sum(axis=1) / TWO_PI

@@ -42,8 +42,8 @@ def block_pairs(P, Q, s, t, r0, r1, c0, c1):
     (= A.(C x D)) and the Van Oosterom-Strackee denominators D1 (triangle A, B, C) and D2
     (triangle A, C, D), each (R, C).
     """
-    pb = P[r0:r1 + 1]
-    qb = Q[c0:c1 + 1]
+    pb = P[r0 : r1 + 1]
+    qb = Q[c0 : c1 + 1]
     R = pb.T[:, :, None] - qb.T[:, None, :]  # (3, R+1, C+1): R[k, l] = P_k - Q_l
     L2 = R[0] * R[0] + R[1] * R[1] + R[2] * R[2]
     L = np.sqrt(L2)
@@ -82,8 +82,8 @@ def _small_rows(P, Q, s, t, valid_rows=None):
     R = P.T[:, :, None] - Q.T[:, None, :]  # (3, ns+1, nt+1): R[:, k, l] = P_k - Q_l
     L2 = np.add.reduce(R * R, axis=0)
     L = np.sqrt(L2)
-    ss = (s ** 2).sum(axis=1)[:, None]
-    tt = (t ** 2).sum(axis=1)[None, :]
+    ss = (s**2).sum(axis=1)[:, None]
+    tt = (t**2).sum(axis=1)[None, :]
     V = 0.5 * (L2[:-1] + L2[1:] - ss)  # A.B, D.C
     H = 0.5 * (L2[:, :-1] + L2[:, 1:] - tt)  # A.D, B.C
     A = R[:, :-1, :-1]
@@ -204,8 +204,9 @@ def linking_rows(P, Q, valid_rows=None, block: int = 0):
             strip = (s2, sn, M6, c)
             for c0 in range(0, nt, cq):
                 c1 = min(c0 + cq, nt)
-                out[r0:r1] += _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip,
-                                         r0, r1, c0, c1, ws, valid_rows)
+                out[r0:r1] += _tile_sums(
+                    P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid_rows
+                )
     return out
 
 
@@ -225,12 +226,12 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
     W = npa + 1
     n_grid = (nq + 1) * W
     n_pair = nq * W
-    qts = Q[c0:c1 + 1]
+    qts = Q[c0 : c1 + 1]
     # corner grid, padded by one element so that C = G[f + W + 1] exists for every pair
     G = []
     for k, name in enumerate(("Gx", "Gy", "Gz")):
         g = ws.get(name, n_grid + 1)
-        sub(Pt[k, None, r0:r1 + 1], Qt[k, c0:c1 + 1, None], out=g[:n_grid].reshape(nq + 1, W))
+        sub(Pt[k, None, r0 : r1 + 1], Qt[k, c0 : c1 + 1, None], out=g[:n_grid].reshape(nq + 1, W))
         g[n_grid] = g[n_grid - 1]
         G.append(g)
     Gx, Gy, Gz = G
@@ -245,13 +246,13 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
     t2 = t2_all[c0:c1]
     # V[f] = G[f] . G[f+1] (A.B at f, D.C at f + W), by polarization with |s_i|^2
     V = ws.get("V", n_grid)
-    add(L2[:n_grid], L2[1:n_grid + 1], out=V)
+    add(L2[:n_grid], L2[1 : n_grid + 1], out=V)
     Vm = V.reshape(nq + 1, W)
     Vm -= s2
     V *= 0.5
     # H[f] = G[f] . G[f+W] (A.D at f, B.C at f + 1), by polarization with |t_j|^2
     H = ws.get("H", n_pair + 1)
-    add(L2[:n_pair], L2[W:W + n_pair], out=H[:n_pair])
+    add(L2[:n_pair], L2[W : W + n_pair], out=H[:n_pair])
     Hm = H[:n_pair].reshape(nq, W)
     Hm -= t2[:, None]
     H *= 0.5
@@ -259,10 +260,10 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
     T1, T2 = ws.get("T1", n_pair), ws.get("T2", n_pair)
     AC = ws.get("AC", n_pair)
     o = W + 1
-    mul(Gx[:n_pair], Gx[o:o + n_pair], out=AC)
-    mul(Gy[:n_pair], Gy[o:o + n_pair], out=T1)
+    mul(Gx[:n_pair], Gx[o : o + n_pair], out=AC)
+    mul(Gy[:n_pair], Gy[o : o + n_pair], out=T1)
     AC += T1
-    mul(Gz[:n_pair], Gz[o:o + n_pair], out=T1)
+    mul(Gz[:n_pair], Gz[o : o + n_pair], out=T1)
     AC += T1
     # N = -A.(s_i x t_j) = -( m_i.t_j - s_i.n_j ), m_i = (P_i - c) x s_i, n_j = t_j x (Q_j - c),
     # one matrix product; c = P_{r0} keeps the cancellation error at eps |s||t| (tile extent)
@@ -274,7 +275,7 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
     Nm = N.reshape(nq, W)
     np.matmul(T6, M6, out=Nm)
     np.negative(N, out=N)
-    LA, LB, LC, LD = L[:n_pair], L[1:1 + n_pair], L[o:o + n_pair], L[W:W + n_pair]
+    LA, LB, LC, LD = L[:n_pair], L[1 : 1 + n_pair], L[o : o + n_pair], L[W : W + n_pair]
     # D1 = LB (LA LC + AC) + AB LC + BC LA;  D2 = LD (LA LC + AC) + AD LC + DC LA
     K = ws.get("K", n_pair)
     mul(LA, LC, out=K)
@@ -283,19 +284,19 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
     mul(K, LB, out=D1)
     mul(V[:n_pair], LC, out=T1)
     D1 += T1
-    mul(H[1:n_pair + 1], LA, out=T1)
+    mul(H[1 : n_pair + 1], LA, out=T1)
     D1 += T1
     mul(K, LD, out=D2)
     mul(H[:n_pair], LC, out=T1)
     D2 += T1
-    mul(V[W:W + n_pair], LA, out=T1)
+    mul(V[W : W + n_pair], LA, out=T1)
     D2 += T1
     # touching test: distance d between segments implies |N| <= d |s| |t|
     M = ws.get("M", n_pair, dtype=bool)
     np.abs(N, out=T1)
     mul(tn_all[c0:c1, None], sn[None, :], out=T2.reshape(nq, W))
     np.less_equal(T1, T2, out=M)
-    M[W - 1::W] = False
+    M[W - 1 :: W] = False
     if M.any():
         j, i = np.divmod(np.flatnonzero(M), W)
         _raise_if_touching(P, Q, i + r0, j + c0, valid_rows)
@@ -305,8 +306,8 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
     X -= T1
     add(D1, D2, out=Y)
     Y *= N
-    X[W - 1::W] = 1.0  # padding column contributes arg(1) = 0
-    Y[W - 1::W] = 0.0
+    X[W - 1 :: W] = 1.0  # padding column contributes arg(1) = 0
+    Y[W - 1 :: W] = 0.0
     sums = np.zeros(W)
     # pairs with |Omega/2| >= pi/16 (or X <= 0) get an exact arctan2 of their own
     np.abs(Y, out=T1)
@@ -322,7 +323,7 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
         tail = slice(rows_g * W, n_pair)
         sums += np.arctan2(Y[tail], X[tail]).reshape(-1, W).sum(axis=0)
     if rows_g:
-        Xc, Yc, S1, S2 = X[:rows_g * W], Y[:rows_g * W], T1, T2
+        Xc, Yc, S1, S2 = X[: rows_g * W], Y[: rows_g * W], T1, T2
         n = rows_g * W
         while n > (rows_g // GROUP) * W:
             h = n // 2
@@ -342,7 +343,7 @@ def _tile_sums(P, Q, Pt, Qt, t, t2_all, tn_all, strip, r0, r1, c0, c1, ws, valid
             head = slice(0, rows_g * W)
             th = np.arctan2(N[head], D1[head]) + np.arctan2(N[head], D2[head])
             th[M[head]] = 0.0  # already added exactly above
-            th[W - 1::W] = 0.0
+            th[W - 1 :: W] = 0.0
             sums += th.reshape(-1, W).sum(axis=0)
     return sums[:npa]
 

@@ -51,8 +51,7 @@ def _check_basis(basis, n: np.ndarray) -> np.ndarray:
     if not np.allclose(gram, np.eye(2), atol=1e-8) or not np.allclose(e @ n, 0.0, atol=1e-8):
         raise ParameterError("basis must be two orthonormal vectors orthogonal to normal")
     if np.dot(np.cross(e[0], e[1]), n) < 0.0:
-        raise ParameterError(
-            "basis must be right-handed about normal (basis[0] x basis[1] = normal)")
+        raise ParameterError("basis must be right-handed about normal (basis[0] x basis[1] = normal)")
     return e
 
 
@@ -108,13 +107,14 @@ def _projected_small(curves, origin, normal, basis, closed: bool, gradient: bool
         u0, u1, u2 = u0 / norm, u1 / norm, u2 / norm
         # np.allclose(gram, I, atol=1e-8) allows 1.001e-5 on the diagonal, 1e-8 off it;
         # e @ n within 1e-8 of 0; right-handed: (e1 x e2) . n >= 0 (here ~ +1)
-        if not (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= 1e-5
-                and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= 1e-5
-                and abs(a0 * b0 + a1 * b1 + a2 * b2) <= 0.99e-8
-                and abs(a0 * u0 + a1 * u1 + a2 * u2) <= 0.99e-8
-                and abs(b0 * u0 + b1 * u1 + b2 * u2) <= 0.99e-8
-                and (a1 * b2 - a2 * b1) * u0 + (a2 * b0 - a0 * b2) * u1
-                + (a0 * b1 - a1 * b0) * u2 > 0.5):
+        if not (
+            abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= 1e-5
+            and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= 1e-5
+            and abs(a0 * b0 + a1 * b1 + a2 * b2) <= 0.99e-8
+            and abs(a0 * u0 + a1 * u1 + a2 * u2) <= 0.99e-8
+            and abs(b0 * u0 + b1 * u1 + b2 * u2) <= 0.99e-8
+            and (a1 * b2 - a2 * b1) * u0 + (a2 * b0 - a0 * b2) * u1 + (a0 * b1 - a1 * b0) * u2 > 0.5
+        ):
             return None
     uv = (x - o) @ e.T  # (..., n, 2), as the general path; |uv| < 4e150: products finite
     r = winding_small(uv, None, closed, gradient, checked=True)
@@ -123,8 +123,9 @@ def _projected_small(curves, origin, normal, basis, closed: bool, gradient: bool
     return r[0], r[1] @ e
 
 
-def projected_winding(curves, origin, normal, basis=None, closed: bool = False,
-                      return_gradient: bool = False):
+def projected_winding(
+    curves, origin, normal, basis=None, closed: bool = False, return_gradient: bool = False
+):
     """Winding of the orthogonal projection of 3-D polylines onto a plane around ``origin``.
 
     This is w_j(p) of the paper's task map (Eq. 3): the projection pi_i(alpha_j) of control

@@ -88,13 +88,13 @@ def _winding_turns(points_2d, center, closed: bool, what: str):
             out[r] = _winding_block(P[r], C[r], closed, tol2[r, None], sc, what)
     else:  # long curves: chunks of points along each curve (loop over curves and chunks)
         for b in range(B):
-            sc = scale if np.ndim(scale) == 0 else scale[b:b + 1]
+            sc = scale if np.ndim(scale) == 0 else scale[b : b + 1]
             for k0 in range(0, n - 1, _CHUNK):
-                chunk = P[b:b + 1, k0:k0 + _CHUNK + 1]
-                out[b] += _winding_block(chunk, C[b:b + 1], False, tol2[b:b + 1, None], sc, what)[0]
+                chunk = P[b : b + 1, k0 : k0 + _CHUNK + 1]
+                out[b] += _winding_block(chunk, C[b : b + 1], False, tol2[b : b + 1, None], sc, what)[0]
             if closed:
-                ends = P[b:b + 1, [n - 1, 0]]
-                out[b] += _winding_block(ends, C[b:b + 1], False, tol2[b:b + 1, None], sc, what)[0]
+                ends = P[b : b + 1, [n - 1, 0]]
+                out[b] += _winding_block(ends, C[b : b + 1], False, tol2[b : b + 1, None], sc, what)[0]
     return (out / TWO_PI).reshape(shape)[()], pts, c
 
 

@@ -30,11 +30,11 @@ PLANNERS.register("rrtstar", "ompl.geometric:RRTstar")
 _OMPL_STATE = {"verbose": False, "used": False, "guard": False}
 
 
-
 def budget_clock() -> float:
     """The clock of the planners' time budgets: this process's CPU seconds, so that a busy
     machine (other processes on the cores) does not cut a search short."""
     return time.process_time()
+
 
 def configure_ompl_output(verbose: bool = False) -> None:
     """OMPL's console output: its log lines and the bindings' exit-time leak warnings.

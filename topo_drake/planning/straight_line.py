@@ -79,7 +79,7 @@ def _beyond_own_bar(dist: np.ndarray, exits: np.ndarray) -> np.ndarray:
     if not len(ends):
         return dist[:0]
     k = ends[0]
-    return dist[k + 1:] if leaving[k] else dist[k:]
+    return dist[k + 1 :] if leaving[k] else dist[k:]
 
 
 def bar_centred(target, mesh, max_thickness: float = 0.04):

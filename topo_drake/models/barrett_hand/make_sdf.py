@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 # D-H table, BH8-280 user manual Sec. "Kinematics" (Table "D-H Link Parameters for Fingers"), metres/radians.
@@ -29,17 +28,23 @@ DIST_LOW, DIST_HIGH = -0.008, D3  # distal box extent along y3 (inner side +y3 h
 PALM_RADIUS, PALM_HEIGHT = 0.045, DW - 0.010
 KNUCKLE_H = 0.012
 MASS = {"palm": 0.80, "knuckle": 0.04, "proximal": 0.08, "distal": 0.04}
-LIMITS = {"spread": (0.0, math.pi), "proximal": (0.0, math.radians(140.0)), "distal": (0.0, math.radians(48.0))}
+LIMITS = {
+    "spread": (0.0, math.pi),
+    "proximal": (0.0, math.radians(140.0)),
+    "distal": (0.0, math.radians(48.0)),
+}
 VEL = {"spread": 1.0, "proximal": 1.0, "distal": 0.35}
 EFFORT = {"spread": 2.0, "proximal": 5.0, "distal": 2.0}
 
 
 def dh(a: float, alpha: float, d: float, theta_offset: float) -> RigidTransform:
     """X_{i-1,i} at zero joint angle: RotX(alpha) TransX(a) RotZ(theta_offset) TransZ(d)."""
-    return (RigidTransform(RotationMatrix.MakeXRotation(alpha))
-            @ RigidTransform([a, 0.0, 0.0])
-            @ RigidTransform(RotationMatrix.MakeZRotation(theta_offset))
-            @ RigidTransform([0.0, 0.0, d]))
+    return (
+        RigidTransform(RotationMatrix.MakeXRotation(alpha))
+        @ RigidTransform([a, 0.0, 0.0])
+        @ RigidTransform(RotationMatrix.MakeZRotation(theta_offset))
+        @ RigidTransform([0.0, 0.0, d])
+    )
 
 
 def pose_str(X: RigidTransform, relative_to: str | None = None) -> str:
@@ -55,13 +60,24 @@ def box_inertia(m: float, size) -> tuple[float, float, float]:
     return m * (y * y + z * z) / 12, m * (x * x + z * z) / 12, m * (x * x + y * y) / 12
 
 
-def link_xml(name: str, X_parent: RigidTransform, parent: str, mass: float, com, inertia,
-             shapes: list[tuple[str, str, RigidTransform]]) -> str:
+def link_xml(
+    name: str,
+    X_parent: RigidTransform,
+    parent: str,
+    mass: float,
+    com,
+    inertia,
+    shapes: list[tuple[str, str, RigidTransform]],
+) -> str:
     ixx, iyy, izz = inertia
     geo = []
     for gname, shape, X in shapes:
         for kind in ("collision", "visual"):
-            extra = "\n        <material><diffuse>0.55 0.55 0.6 1</diffuse></material>" if kind == "visual" else ""
+            extra = (
+                "\n        <material><diffuse>0.55 0.55 0.6 1</diffuse></material>"
+                if kind == "visual"
+                else ""
+            )
             geo.append(f"""      <{kind} name="{gname}_{kind}">
         {pose_str(X)}
         <geometry>{shape}</geometry>{extra}
@@ -103,13 +119,28 @@ def build() -> str:
     izz = m * PALM_RADIUS**2 / 2
     f3k_size = (A1 + 0.01, FINGER_WIDTH, KNUCKLE_H)
     X_W1_f3 = dh(R[3] * AW, 0.0, DW, -(math.pi / 2) * J[3])
-    parts.append(link_xml(
-        "palm", RigidTransform(), "__model__", m, (0, 0, h / 2), (ixx, ixx, izz),
-        [("palm_body", f"<cylinder><radius>{PALM_RADIUS}</radius><length>{h:.6g}</length></cylinder>",
-          RigidTransform([0, 0, h / 2])),
-         ("f3_knuckle", box(f3k_size), X_W1_f3 @ RigidTransform([A1 / 2, 0, -KNUCKLE_H / 2 + 0.002]))]))
-    frames = [f"""    <frame name="f3_base" attached_to="palm">{pose_str(X_W1_f3)}</frame>""",
-              """    <frame name="palm_centre" attached_to="palm"><pose>0 0 %.6g 0 0 0</pose></frame>""" % DW]
+    parts.append(
+        link_xml(
+            "palm",
+            RigidTransform(),
+            "__model__",
+            m,
+            (0, 0, h / 2),
+            (ixx, ixx, izz),
+            [
+                (
+                    "palm_body",
+                    f"<cylinder><radius>{PALM_RADIUS}</radius><length>{h:.6g}</length></cylinder>",
+                    RigidTransform([0, 0, h / 2]),
+                ),
+                ("f3_knuckle", box(f3k_size), X_W1_f3 @ RigidTransform([A1 / 2, 0, -KNUCKLE_H / 2 + 0.002])),
+            ],
+        )
+    )
+    frames = [
+        f"""    <frame name="f3_base" attached_to="palm">{pose_str(X_W1_f3)}</frame>""",
+        """    <frame name="palm_centre" attached_to="palm"><pose>0 0 %.6g 0 0 0</pose></frame>""" % DW,
+    ]
     joints = []
     for k in (1, 2, 3):
         f = f"f{k}"
@@ -118,23 +149,56 @@ def build() -> str:
             X1 = dh(R[k] * AW, 0.0, DW, -(math.pi / 2) * J[k])
             size = (A1 + 0.01, FINGER_WIDTH, KNUCKLE_H)
             mk = MASS["knuckle"]
-            parts.append(link_xml(f"{f}_knuckle", X1, "palm", mk, (A1 / 2, 0, -0.004), box_inertia(mk, size),
-                                  [(f"{f}_knuckle", box(size), RigidTransform([A1 / 2, 0, -KNUCKLE_H / 2 + 0.002]))]))
+            parts.append(
+                link_xml(
+                    f"{f}_knuckle",
+                    X1,
+                    "palm",
+                    mk,
+                    (A1 / 2, 0, -0.004),
+                    box_inertia(mk, size),
+                    [(f"{f}_knuckle", box(size), RigidTransform([A1 / 2, 0, -KNUCKLE_H / 2 + 0.002]))],
+                )
+            )
             joints.append(joint_xml(f"{f}_spread_joint", "palm", f"{f}_knuckle", R[k], "spread"))
         X2 = dh(A1, math.pi / 2, 0.0, PHI2)
         size = (A2, PROX_THICK, FINGER_WIDTH)
         mp = MASS["proximal"]
-        parts.append(link_xml(f"{f}_proximal", X2, prox_parent, mp, (A2 / 2, 0, 0), box_inertia(mp, size),
-                              [(f"{f}_proximal", box(size), RigidTransform([A2 / 2, 0, 0]))]))
-        joints.append(joint_xml(f"{f}_proximal_joint", "palm" if k == 3 else f"{f}_knuckle", f"{f}_proximal", 1, "proximal"))
+        parts.append(
+            link_xml(
+                f"{f}_proximal",
+                X2,
+                prox_parent,
+                mp,
+                (A2 / 2, 0, 0),
+                box_inertia(mp, size),
+                [(f"{f}_proximal", box(size), RigidTransform([A2 / 2, 0, 0]))],
+            )
+        )
+        joints.append(
+            joint_xml(
+                f"{f}_proximal_joint", "palm" if k == 3 else f"{f}_knuckle", f"{f}_proximal", 1, "proximal"
+            )
+        )
         X3 = dh(A2, 0.0, 0.0, PHI3)
         size = (A3, DIST_HIGH - DIST_LOW, FINGER_WIDTH)
         md = MASS["distal"]
         cy = (DIST_HIGH + DIST_LOW) / 2
-        parts.append(link_xml(f"{f}_distal", X3, f"{f}_proximal", md, (A3 / 2, cy, 0), box_inertia(md, size),
-                              [(f"{f}_distal", box(size), RigidTransform([A3 / 2, cy, 0]))]))
+        parts.append(
+            link_xml(
+                f"{f}_distal",
+                X3,
+                f"{f}_proximal",
+                md,
+                (A3 / 2, cy, 0),
+                box_inertia(md, size),
+                [(f"{f}_distal", box(size), RigidTransform([A3 / 2, cy, 0]))],
+            )
+        )
         joints.append(joint_xml(f"{f}_distal_joint", f"{f}_proximal", f"{f}_distal", 1, "distal"))
-        frames.append(f"""    <frame name="{f}_tip" attached_to="{f}_distal">{pose_str(dh(A3, -math.pi / 2, D3, 0.0))}</frame>""")
+        frames.append(
+            f"""    <frame name="{f}_tip" attached_to="{f}_distal">{pose_str(dh(A3, -math.pi / 2, D3, 0.0))}</frame>"""
+        )
     body = "\n".join(parts + frames + joints)
     return f"""<?xml version="1.0"?>
 <!-- GENERATED by make_sdf.py from the BH8-280/282 D-H table; edit the script, not this file. -->

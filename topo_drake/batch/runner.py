@@ -60,6 +60,8 @@ def start_ray(address: str | None, cpus: int | None, object_store_mb: int | None
     import ray
 
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if not address:  # Ray runs its workers at nice 15; the local runtime's are this command's own work
+        os.environ.setdefault("RAY_worker_niceness", "0")
     common = {"logging_level": logging.WARNING, "log_to_driver": False}
     try:
         if address:

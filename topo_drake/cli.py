@@ -479,7 +479,7 @@ def cmd_loops(args) -> int:
 
 def grasp_summary_rows(result) -> list[dict]:
     """The summary table of ``topo-drake grasp``: starts accepted by the straight-line test and
-    by RRT side by side (issue 7), hypotheses and their Gauss-linking shares."""
+    by RRT side by side, hypotheses and their Gauss-linking shares."""
     s = result.summary()
     rrt = "-" if s["accepted_rrt"] is None else s["accepted_rrt"]
     return [

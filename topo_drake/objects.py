@@ -230,7 +230,7 @@ def make_chair() -> trimesh.Trimesh:
     three 7.4 cm windows under a 7.2 cm wide armrest board; the solid back has a 9.6 x 6.4 cm
     handle slot. Holes: the six ladder windows and the slot.
 
-    Why this shape (issue 7): the paper's chair loses "many initial poses ... since the hand's
+    Why this shape: the paper's chair loses "many initial poses ... since the hand's
     path is obstructed by the chair's geometry" (Sec. IV). A window's top and bottom bars face
     the neighbouring windows, so the paper's approach line from 50 cm along -V_i1 runs through
     the ladder into the armrest above or the seat below, both wide enough (and the seat

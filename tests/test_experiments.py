@@ -11,12 +11,11 @@ from topo_drake.cli import add_experiment_parser, config_from_args
 from topo_drake.errors import ParameterError
 from topo_drake.experiments import (
     EXPERIMENTS,
-    MUG_CAMERA,
     PAPER,
     ExperimentConfig,
-    partial_view,
     run_experiment,
 )
+from topo_drake.experiments.real_mug import MUG_CAMERA, partial_view
 
 
 def _parser():

@@ -229,7 +229,8 @@ def _kill_session(sid: int) -> None:
 
 def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
     """The same batch on a Ray head started here (ray start --head on 127.0.0.1), joined by its
-    address: the same rows apart from timings."""
+    address: the same rows apart from timings; and through the Ray Client (ray://HOST:PORT)
+    with --seeds 2: seed 0's rows are the reference's, seed 1 is a run of its own."""
     port, client = _free_port(), _free_port()
     ray = str(Path(sys.executable).with_name("ray"))
     head_tmp = tempfile.mkdtemp(prefix="rh", dir="/tmp")
@@ -267,6 +268,12 @@ def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
         out = tmp_path / "cluster"
         run = _cli(_args(inputs, out, "--address", f"127.0.0.1:{port}"), ray_tmp)
         assert run.returncode == 3, run.stderr
+        # the same head through the Ray Client (ray://), two seeds of one object
+        client_out = tmp_path / "client"
+        client_args = ["batch", str(inputs / "tori"), "--out", str(client_out), *OPTIONS]
+        client_args += ["--scenario", str(inputs / "quick.yaml"), "--seeds", "2"]
+        by_client = _cli([*client_args, "--address", f"ray://127.0.0.1:{client}"], ray_tmp)
+        assert by_client.returncode == 0, by_client.stderr
     finally:
         _stop_group(head)
         shutil.rmtree(head_tmp, ignore_errors=True)
@@ -274,6 +281,22 @@ def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
     objects, hyps = read_dataset(out)
     assert _comparable(objects) == _comparable(ref_objects)
     assert _comparable(hyps) == _comparable(ref_hyps)
+
+    def one(rows, object_id, seed):
+        return [r for r in rows if r["object_id"] == object_id and r["seed"] == seed]
+
+    c_objects, c_hyps = (_comparable(t) for t in read_dataset(client_out))
+    assert sorted((r["object_id"], r["seed"]) for r in c_objects) == [
+        ("tori-s0-0000", 0),
+        ("tori-s0-0000", 1),
+    ]
+    # seed 0 is the reference's run; seed 1 is another sample of the same mesh, also genus 1
+    assert one(c_objects, "tori-s0-0000", 0) == one(_comparable(ref_objects), "tori-s0-0000", 0)
+    assert one(c_hyps, "tori-s0-0000", 0) == one(_comparable(ref_hyps), "tori-s0-0000", 0)
+    (s1,) = one(c_objects, "tori-s0-0000", 1)
+    assert s1["status"] == "ok" and s1["b1_matches"] is True and s1["hypotheses"] > 0
+    poses = {tuple(r["start_pose"]) for r in one(c_hyps, "tori-s0-0000", 0)}
+    assert not poses & {tuple(r["start_pose"]) for r in one(c_hyps, "tori-s0-0000", 1)}
 
 
 def test_resume_after_the_driver_is_killed(reference, inputs, ray_tmp, tmp_path):

@@ -182,6 +182,32 @@ def test_sigint_while_loading_leaves_no_file(tmp_path):
     assert os.listdir(tmp_path) == ["x.xyz"]
 
 
+def test_a_killed_run_leaves_staged_files_that_the_next_run_removes(tmp_path):
+    """SIGKILL cannot be handled: the killed run's staged outputs stay until the next run that
+    declares the same outputs removes them (their writer process is gone). Staged paths of a
+    live process are left alone."""
+    rows = "\n".join(f"0.{i % 997:03d} 0.{i % 991:03d} 0.{i % 983:03d}" for i in range(1_000_000))
+    (tmp_path / "x.xyz").write_text(rows + "\n")
+    live = tmp_path / f".l.json.{os.getpid()}.abcd.tmp.json"  # staged by a running process
+    live.write_text("{}")
+    before = set(os.listdir(tmp_path))
+    cmd = [sys.executable, "-m", "topo_drake.cli", "loops"]
+    outputs = ["--json", str(tmp_path / "l.json"), "--plot", str(tmp_path / "l.png")]
+    proc = subprocess.Popen([*cmd, str(tmp_path / "x.xyz"), *outputs], stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and len(set(os.listdir(tmp_path)) - before) < 2:
+        time.sleep(0.1)
+    proc.kill()
+    proc.wait(60)
+    stale = set(os.listdir(tmp_path)) - before
+    assert len(stale) == 2 and all(
+        n.startswith((f".l.json.{proc.pid}.", f".l.png.{proc.pid}.")) for n in stale
+    )
+    run = subprocess.run([*cmd, "cup", "--points", "800", *outputs], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert sorted(os.listdir(tmp_path)) == sorted([live.name, "l.json", "l.png", "x.xyz"])
+
+
 def test_grasp_replaces_the_previous_result_and_records_provenance(tmp_path):
     from cli_run import run_cli
 

@@ -9,13 +9,16 @@ A run declares its outputs before any work (:meth:`OutputTransaction.add_file`,
 - an existing folder that holds files topo-drake did not write (it would be replaced);
 - a folder another run is writing at the same time (an ``flock`` on ``.NAME.lock`` beside it).
 
-Writers then write into the staged paths (a temporary file ``.NAME.XXXX.tmp`` beside each
-file, a temporary folder ``.NAME.XXXX.tmp`` beside each folder). :meth:`commit` moves them
+Writers then write into the staged paths (a temporary file ``.NAME.PID.XXXX.tmp`` beside
+each file, a temporary folder ``.NAME.PID.XXXX.tmp`` beside each folder, PID the writer's
+process id). :meth:`commit` moves them
 into place: a file by ``os.replace``; a folder by an atomic exchange with the old one
 (``renameat2(RENAME_EXCHANGE)`` on Linux, else two renames), after which the old one is
 deleted. An interrupted or failed run (:meth:`abort`, also on any exception inside the
 ``with`` block) removes what it staged and the folders it created, so the previous result
-stays as it was and no empty folder is left behind.
+stays as it was and no empty folder is left behind. A run that cannot clean up (SIGKILL,
+power loss) leaves its staged paths; the next run declaring the same output removes those
+whose writer process no longer exists.
 """
 
 from __future__ import annotations
@@ -115,7 +118,8 @@ class OutputTransaction:
             raise ParameterError(f"{what} path {path} is a directory; give a file name")
         self._check_target(path, what)
         parent = self._parent(path, what, create=False)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=parent)
+        _remove_stale(parent, path.name)
+        fd, tmp = tempfile.mkstemp(prefix=_prefix(path), suffix=f".tmp{path.suffix}", dir=parent)
         os.close(fd)
         self.files.append((path, Path(tmp)))
         return Path(tmp)
@@ -135,7 +139,8 @@ class OutputTransaction:
                 )
         parent = self._parent(path, what, create=True)
         self._lock(parent / f".{path.name}.lock", path)
-        staged = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+        _remove_stale(parent, path.name)
+        staged = Path(tempfile.mkdtemp(prefix=_prefix(path), suffix=".tmp", dir=parent))
         os.chmod(staged, 0o777 & ~_umask())
         (staged / MARKER).write_text("written by topo-drake; a later run may replace this folder\n")
         self.folders.append((path, staged))
@@ -174,7 +179,7 @@ class OutputTransaction:
                 if _exchange(staged, target):
                     shutil.rmtree(staged, ignore_errors=True)  # now the old folder
                 else:
-                    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
+                    old = Path(tempfile.mkdtemp(prefix=_prefix(target), suffix=".old", dir=target.parent))
                     os.rename(target, old / target.name)
                     os.rename(staged, target)
                     shutil.rmtree(old, ignore_errors=True)
@@ -206,6 +211,40 @@ class OutputTransaction:
                 pass
             os.close(fd)
         self.locks = []
+
+
+def _prefix(path: Path) -> str:
+    """Prefix of the staged paths of ``path`` written by this process: ``.NAME.PID.``."""
+    return f".{path.name}.{os.getpid()}."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _remove_stale(parent: Path, name: str) -> None:
+    """Remove the staged paths of ``parent/name`` (``.NAME.PID.XXXX.tmp*``, ``.old``) whose
+    writer process ``PID`` has ended without cleaning up."""
+    head = f".{name}."
+    for entry in os.scandir(parent):
+        if not entry.name.startswith(head):
+            continue
+        pid, _, rest = entry.name[len(head) :].partition(".")
+        if not pid.isdigit() or not (".tmp" in rest or rest.endswith(".old")) or _alive(int(pid)):
+            continue
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        else:
+            try:
+                os.unlink(entry.path)
+            except FileNotFoundError:
+                pass
 
 
 def _result_entry(entry) -> bool:

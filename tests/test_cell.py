@@ -33,8 +33,9 @@ def test_scenario_is_typed_and_complete(scenario):
     from pydrake.multibody.parsing import ModelDirective
     from pydrake.systems.sensors import CameraConfig
 
-    assert all(isinstance(d, ModelDirective) for d in scenario.directives)
-    files = [d.add_model.file for d in scenario.directives if d.add_model is not None]
+    directives = scenario.directives + scenario.hand_mount
+    assert all(isinstance(d, ModelDirective) for d in directives)
+    files = [d.add_model.file for d in directives if d.add_model is not None]
     assert any(f.startswith("package://drake_models/iiwa_description/") for f in files)
     assert any("barrett_hand" in f for f in files)
     assert len(scenario.cameras) == 3 and all(
@@ -42,6 +43,63 @@ def test_scenario_is_typed_and_complete(scenario):
     )
     assert scenario.plant_config.discrete_contact_approximation == "sap"
     assert len(scenario.home) == 7
+
+
+def test_the_wsg_cell_is_read_over_the_default_and_mounts_the_gripper(scenario):
+    """cell_wsg.yaml states only the hand: cameras, cell directives and settings are the
+    default cell's; the WSG's palm frame (its ``body``) sits 9.6 cm along link 7's z axis,
+    its approach axis (+y) along the flange's and its fingers (x) along link 7's y axis."""
+    from topo_drake.cell.reach import PlanningModel
+
+    wsg = load_cell_scenario("cell_wsg")
+    assert wsg.hand == "wsg" and wsg.hand_scenario == "wsg" and scenario.hand == "barrett"
+    assert [c.name for c in wsg.cameras] == [c.name for c in scenario.cameras]
+    assert [d.add_model.file for d in wsg.directives if d.add_model] == [
+        d.add_model.file for d in scenario.directives if d.add_model
+    ]
+    assert wsg.home == scenario.home and wsg.placement == scenario.placement
+    model = PlanningModel(wsg)
+    ctx = model.plant_context()
+    model.plant.SetPositions(ctx, model.full_q(model.home, model.hand.open_u))
+    X7 = model.plant.EvalBodyPoseInWorld(ctx, model.plant.GetBodyByName("iiwa_link_7"))
+    XP = model.plant.EvalBodyPoseInWorld(ctx, model.palm)
+    X7P = X7.inverse() @ XP
+    np.testing.assert_allclose(X7P.translation(), [0, 0, 0.096], atol=1e-12)
+    R = X7P.rotation().matrix()
+    np.testing.assert_allclose(R @ model.hand.approach_axis_P, [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(R[:, 0], [0, 1, 0], atol=1e-12)  # the fingers slide along link 7's y
+
+
+def test_pick_hand_chooses_the_cell_and_errors_are_one_line(capsys):
+    from topo_drake.cell.scenario import cell_scenario_for
+    from topo_drake.cli import main
+
+    assert cell_scenario_for(None, None) == "cell" and cell_scenario_for("wsg", None) == "cell_wsg"
+    assert cell_scenario_for("barrett", None) == "cell" and cell_scenario_for("wsg", "cell_wsg") == "cell_wsg"
+    assert main(["pick", "cup", "--hand", "nope"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "topo-drake: error: unknown hand 'nope'; available: barrett, wsg"
+    ]
+    assert main(["pick", "cup", "--hand", "wsg", "--scenario", "cell"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "topo-drake: error: cell scenario cell mounts the barrett hand, not wsg; give one of --hand and --scenario"
+    ]
+
+
+def test_squeeze_presses_towards_closed_in_each_hands_units():
+    """Barrett: + angle (rad) on the three flexions, spread unchanged; WSG: the opening (m)
+    decreases by the length; both clipped to the limits."""
+    from topo_drake.hands import get_hand
+
+    barrett, wsg = get_hand("barrett"), get_hand("wsg")
+    u = barrett.open_u.copy()
+    s = barrett.squeezed(u, 0.3, 0.005)
+    d = s - u
+    assert np.allclose(d[list(barrett.closing_u)], 0.3)
+    assert np.allclose(np.delete(d, list(barrett.closing_u)), 0.0)
+    np.testing.assert_allclose(wsg.squeezed([0.02], 0.3, 0.005), [0.015])
+    np.testing.assert_allclose(wsg.squeezed([0.002], 0.3, 0.005), wsg.u_lower)
+    np.testing.assert_allclose(barrett.squeezed(barrett.u_upper, 0.3, 0.005), barrett.u_upper)
 
 
 def test_scenario_errors_are_one_line(tmp_path):

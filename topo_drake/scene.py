@@ -43,7 +43,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import FixedOffsetFrame, JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
@@ -198,9 +198,7 @@ class HandScene(HandCoordinates):
                 f"scenario {self.scenario.name!r} has no model instance {self.scenario.hand_model_instance!r}"
             )
         self.hand_instance = self.plant.GetModelInstanceByName(self.scenario.hand_model_instance)
-        for name, parent, p_PF in self.hand.fixed_frames:  # control-curve vertices the model lacks
-            frame = self.plant.GetFrameByName(parent, self.hand_instance)
-            self.plant.AddFrame(FixedOffsetFrame(name, frame, RigidTransform(np.asarray(p_PF, dtype=float))))
+        self.hand.add_fixed_frames(self.plant, self.hand_instance)
 
     def _add_object(self, object_mesh, vhacd, decomposition) -> None:
         v, f = _as_mesh(object_mesh)

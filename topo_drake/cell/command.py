@@ -32,8 +32,14 @@ def add_pick_parser(sub, parents) -> None:
     p.add_argument(
         "--scenario",
         metavar="FILE",
-        default="cell",
-        help="cell scenario: a shipped name or a YAML file (default cell)",
+        default=None,
+        help="cell scenario: a shipped name or a YAML file (default: the shipped cell of --hand, else cell)",
+    )
+    p.add_argument(
+        "--hand",
+        metavar="NAME",
+        default=None,
+        help="the hand on the arm: the shipped cell scenario that mounts it (barrett: cell, wsg: cell_wsg)",
     )
     p.add_argument(
         "--seed", type=_whole, default=0, help="seed of the placement and every random choice (default 0)"
@@ -80,9 +86,15 @@ def cmd_pick(args) -> int:
 
         meshcat = StartMeshcat()
     t0 = time.perf_counter()
+    from topo_drake.cell.scenario import cell_scenario_for
+    from topo_drake.hands import get_hand
+
+    if args.hand is not None:
+        get_hand(args.hand)  # an unknown name lists the hands
+    scenario = cell_scenario_for(args.hand, args.scenario)
     result = pick(
         args.object,
-        scenario=args.scenario,
+        scenario=scenario,
         seed=args.seed,
         views=args.views,
         attempts=args.attempts,

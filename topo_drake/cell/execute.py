@@ -26,13 +26,14 @@ from topo_drake.cell.station import build_station
 class PickPlan:
     """The arm's timed segments (Drake trajectories of the 7 joints, each starting at its own
     time 0) in order, and the hand's coordinates: u_open (nu,) during the approach, u_grasp
-    (nu,) the auto-grasp configuration, squeeze (rad) added to the closing coordinates.
+    (nu,) the auto-grasp configuration, u_squeeze (nu,) the set-point pressed past it
+    (``Hand.squeezed``).
     close_after: index of the segment after which the hand closes (the straight approach)."""
 
     segments: list
     u_open: np.ndarray
     u_grasp: np.ndarray
-    squeeze: float
+    u_squeeze: np.ndarray
     close_after: int
     close_seconds: float
     squeeze_seconds: float
@@ -77,9 +78,7 @@ class PickCommand(LeafSystem):
     def u_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(u, u_dot) of the hand at time t."""
         p = self.plan
-        closing = np.zeros(self.hand.nu)
-        closing[list(self.hand.closing_u)] = p.squeeze
-        target = np.minimum(p.u_grasp + closing, self.hand.u_upper)
+        target = p.u_squeeze
         t1 = self.t_close
         t2 = t1 + p.close_seconds
         t3 = t2 + p.squeeze_seconds

@@ -318,7 +318,7 @@ def pick(
             segments,
             u_open,
             np.asarray(a.u),
-            physics.contact.squeeze,
+            hand.squeezed(a.u, physics.contact.squeeze, physics.contact.squeeze_length),
             1,
             sc.execution.close_seconds,
             sc.execution.squeeze_seconds,

@@ -126,14 +126,17 @@ class Execution:
 class CellScenario:
     """A robot cell: models, plant, cameras and stage settings.
 
-    directives: Drake model directives; robot, hand_instance, table: their model instance names;
-    hand: the topo_drake.hands registry name; palm_frame: the hand frame the grasp poses refer
+    directives: Drake model directives of the cell (robot, table); hand_mount: those of the
+    hand on the robot's flange (an adapter frame, the hand's model, the weld of its palm body);
+    robot, hand_instance, table: their model instance names; hand: the topo_drake.hands
+    registry name of the mounted hand; palm_frame: the hand frame the grasp poses refer
     to; home: (7,) iiwa joint positions (rad) where every pick starts; hand_scenario: the
     hand-only scenario of the hypotheses (``topo_drake.scene``).
     """
 
     name: str = DEFAULT_CELL
     directives: list[ModelDirective] = field(default_factory=list)
+    hand_mount: list[ModelDirective] = field(default_factory=list)
     robot: str = "iiwa"
     hand_instance: str = "hand"
     hand: str = "barrett"
@@ -158,7 +161,9 @@ def cell_scenario_names() -> list[str]:
 
 
 def load_cell_scenario(source: str | Path | CellScenario = DEFAULT_CELL) -> CellScenario:
-    """A cell scenario from a shipped name ("cell") or a YAML file (key ``scenario``).
+    """A cell scenario from a shipped name ("cell") or a YAML file (key ``scenario``). A file
+    other than the default cell's is read over the default cell: it states what it changes
+    (a list, such as ``hand_mount`` or ``cameras``, is replaced as a whole).
 
     Raises InputError for an unknown name, a missing file or a file the schema rejects.
     """
@@ -173,9 +178,11 @@ def load_cell_scenario(source: str | Path | CellScenario = DEFAULT_CELL) -> Cell
         raise InputError(
             f"unknown cell scenario {str(source)!r}; available: {', '.join(cell_scenario_names())}"
         )
+    default = SCENARIOS_DIR / f"{DEFAULT_CELL}.yaml"
+    base = CellScenario() if path.resolve() == default.resolve() else load_cell_scenario(DEFAULT_CELL)
     try:
         scenario = yaml_load_typed(
-            schema=CellScenario, filename=str(path), child_name="scenario", defaults=CellScenario()
+            schema=CellScenario, filename=str(path), child_name="scenario", defaults=base
         )
     except (RuntimeError, ValueError, TypeError, KeyError, AssertionError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -188,3 +195,26 @@ def load_cell_scenario(source: str | Path | CellScenario = DEFAULT_CELL) -> Cell
         raise InputError(f"cell scenario {path} has no camera")
     scenario.path = str(path)
     return scenario
+
+
+def cell_scenario_for(hand: str | None, scenario: str | Path | None) -> str | Path:
+    """The cell scenario of a pick: ``scenario`` when given (its hand must be ``hand`` when
+    that is given too), else the shipped cell scenario that mounts ``hand`` (the default
+    cell for no hand). InputError when no shipped cell mounts the hand, or the two disagree."""
+    if scenario is not None:
+        if hand is not None and load_cell_scenario(scenario).hand != hand:
+            mounted = load_cell_scenario(scenario).hand
+            raise InputError(
+                f"cell scenario {scenario} mounts the {mounted} hand, not {hand}; "
+                f"give one of --hand and --scenario"
+            )
+        return scenario
+    if hand is None:
+        return DEFAULT_CELL
+    mounts = {load_cell_scenario(name).hand: name for name in reversed(cell_scenario_names())}
+    if hand not in mounts:
+        raise InputError(
+            f"no shipped cell scenario mounts the hand {hand!r}; cells exist for: "
+            f"{', '.join(sorted(mounts))} (or give your own with --scenario)"
+        )
+    return mounts[hand]

@@ -36,11 +36,18 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
-from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains, RotationalInertia, SpatialInertia
+from pydrake.multibody.tree import (
+    JointActuatorIndex,
+    PdControllerGains,
+    PrismaticJoint,
+    RotationalInertia,
+    SpatialInertia,
+)
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ApplyCameraConfig
 
 from topo_drake.errors import InputError
+from topo_drake.hands import get_hand
 from topo_drake.packages import configure_package_map
 from topo_drake.verify.settings import PhysicsSettings as VerifySettings
 from topo_drake.verify.settings import object_inertia
@@ -102,12 +109,14 @@ def contact_properties(settings: VerifySettings) -> ProximityProperties:
 
 
 def add_cell_models(plant, scenario, scene_graph=None) -> dict:
-    """Process the scenario's model directives on ``plant``; {role: ModelInstanceIndex} for
-    robot, hand and table. InputError when Drake cannot load a model."""
+    """Process the scenario's model directives and hand mount on ``plant``, and add the hand's
+    fixed frames; {role: ModelInstanceIndex} for robot, hand and table. InputError when Drake
+    cannot load a model."""
     parser = Parser(plant, scene_graph) if scene_graph is not None else Parser(plant)
     configure_package_map(parser.package_map())
     try:
-        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
+        directives = list(scenario.directives) + list(scenario.hand_mount)
+        ProcessModelDirectives(ModelDirectives(directives=directives), plant, parser)
     except RuntimeError as exc:
         raise InputError(
             f"cell scenario {scenario.name!r}: Drake could not load the models "
@@ -122,6 +131,7 @@ def add_cell_models(plant, scenario, scene_graph=None) -> dict:
         if not plant.HasModelInstanceNamed(name):
             raise InputError(f"cell scenario {scenario.name!r} has no model instance {name!r}")
         out[role] = plant.GetModelInstanceByName(name)
+    get_hand(scenario.hand).add_fixed_frames(plant, out["hand"])
     return out
 
 
@@ -206,7 +216,11 @@ def _pd_gains(plant, instances, physics: CellPhysics) -> None:
             j = int(act.name().rsplit("_", 1)[-1]) - 1  # iiwa_motor_1 .. iiwa_motor_7
             act.set_controller_gains(PdControllerGains(p=physics.iiwa_kp[j], d=physics.iiwa_kd[j]))
         elif act.model_instance() == instances["hand"]:
-            act.set_controller_gains(PdControllerGains(p=physics.contact.kp, d=physics.contact.kd))
+            c = physics.contact
+            if isinstance(act.joint(), PrismaticJoint):  # a gripper's finger slide (N/m, N s/m)
+                act.set_controller_gains(PdControllerGains(p=c.kp_prismatic, d=c.kd_prismatic))
+            else:
+                act.set_controller_gains(PdControllerGains(p=c.kp, d=c.kd))
 
 
 def _contact_material(plant, scene_graph, instances, settings: VerifySettings) -> None:

@@ -196,6 +196,25 @@ class Hand:
         sign = self.closing_signs[self.closing_u.index(k)]
         return float(self.u_lower[k] if sign > 0 else self.u_upper[k])
 
+    def add_fixed_frames(self, plant, instance) -> None:
+        """Add ``fixed_frames`` (the control-curve vertices the model lacks) to the hand model
+        ``instance`` of ``plant`` (before Finalize)."""
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.tree import FixedOffsetFrame
+
+        for name, parent, p_PF in self.fixed_frames:
+            frame = plant.GetFrameByName(parent, instance)
+            plant.AddFrame(FixedOffsetFrame(name, frame, RigidTransform(np.asarray(p_PF, dtype=float))))
+
+    def squeezed(self, u, angle: float, length: float) -> np.ndarray:
+        """u (nu,) with every closing coordinate moved further towards closed by ``angle``
+        (rad, a "rad" coordinate) or ``length`` (m, an "m" coordinate), clipped to the limits:
+        the set-point that presses the fingers on what they closed around."""
+        out = self.check_u(u).copy()
+        for k, sign in zip(self.closing_u, self.closing_signs):
+            out[k] += sign * (length if self.u_units[k] == "m" else angle)
+        return np.clip(out, self.u_lower, self.u_upper)
+
     @property
     def nu(self) -> int:
         """Number of actuated coordinates."""

@@ -1,6 +1,7 @@
 # The robot cell of `topo-drake pick` (topo_drake.cell): a KUKA LBR iiwa 14 with the Barrett
 # hand on its flange, a table, one object, three depth cameras. Read with Drake's
 # yaml_load_typed into topo_drake.cell.scenario.CellScenario; every key has a default there.
+# Every other cell scenario file is read over this one: it states only what it changes.
 scenario:
   name: cell
   directives:
@@ -10,6 +11,18 @@ scenario:
       name: iiwa
       file: package://drake_models/iiwa_description/urdf/iiwa14_primitive_collision.urdf
   - add_weld: {parent: world, child: iiwa::base}
+  # The table: its top face is the plane z = 0 of the world, 0.25-1.05 m in front of the iiwa.
+  - add_model:
+      name: table
+      file: package://topo_drake_models/cell/table.sdf
+  - add_weld:
+      parent: world
+      child: table::table_top
+      X_PC:
+        translation: [0.65, 0.0, 0.0]
+  # The hand on the flange (a cell for another hand changes only this list and the
+  # hand names below: see cell_wsg.yaml).
+  hand_mount:
   # The adapter: the hand's palm frame P is 6 cm along link 7's z axis (the 4.5 cm flange of
   # the iiwa 14 plus a 1.5 cm adapter plate), its z axis (the approach axis) along the
   # flange's, turned 90 degrees about it so that the fingers close across the wrist's
@@ -24,15 +37,6 @@ scenario:
       name: hand
       file: package://topo_drake_models/barrett_hand/barrett_hand.sdf
   - add_weld: {parent: hand_adapter, child: hand::palm}
-  # The table: its top face is the plane z = 0 of the world, 0.25-1.05 m in front of the iiwa.
-  - add_model:
-      name: table
-      file: package://topo_drake_models/cell/table.sdf
-  - add_weld:
-      parent: world
-      child: table::table_top
-      X_PC:
-        translation: [0.65, 0.0, 0.0]
   robot: iiwa
   hand_instance: hand
   hand: barrett

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from topo_drake import cli
-from topo_drake.cli import add_experiment_parser, config_from_args
+from topo_drake.commands.experiment import add_experiment_parser, config_from_args
 from topo_drake.errors import ParameterError
 from topo_drake.experiments import (
     EXPERIMENTS,

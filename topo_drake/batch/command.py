@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import signal
 import sys
+
+from topo_drake.arguments import epsilon, positive_int, positive_number
 
 BATCH_DESCRIPTION = (
     "Grasp hypotheses for many objects on Ray, into a Parquet dataset (one row per start pose, "
@@ -13,30 +14,6 @@ BATCH_DESCRIPTION = (
     "exit status 0 when every object ran, 3 when some failed (their reasons are in the objects "
     "table), 2 for bad arguments."
 )
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}")
-    return value
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not (0 < value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return value
-
-
-def _epsilon(text: str):
-    return "auto" if text == "auto" else _positive(text)
 
 
 def add_batch_parser(sub, parents) -> None:
@@ -65,34 +42,41 @@ def add_batch_parser(sub, parents) -> None:
         help="join this Ray cluster (default: start Ray's local runtime here)",
     )
     r.add_argument(
-        "--cpus", type=_count, default=None, help="cores of the local runtime (default: the available cores)"
+        "--cpus",
+        type=positive_int,
+        default=None,
+        help="cores of the local runtime (default: the available cores)",
     )
     r.add_argument(
         "--object-store",
-        type=_count,
+        type=positive_int,
         default=None,
         metavar="MB",
         help="object store of the local runtime in MB (default 256)",
     )
     g = p.add_argument_group("runs")
-    g.add_argument("--seeds", type=_count, default=1, help="runs per object with seeds 0..N-1 (default 1)")
+    g.add_argument(
+        "--seeds", type=positive_int, default=1, help="runs per object with seeds 0..N-1 (default 1)"
+    )
     g.add_argument("--force", action="store_true", help="recompute runs already in the dataset")
     g.add_argument("--verify", action="store_true", help="verify every grasp (escape search, hold test)")
     g.add_argument(
         "--escape-budget",
-        type=_positive,
+        type=positive_number,
         default=None,
         metavar="S",
         help="with --verify: seconds of the escape search per hypothesis (default: the verifier's)",
     )
-    g.add_argument("--points", type=_count, default=None, help="surface samples of a mesh (default 2100)")
+    g.add_argument(
+        "--points", type=positive_int, default=None, help="surface samples of a mesh (default 2100)"
+    )
     g.add_argument("--noise", type=float, default=None, help="Gaussian noise sigma in metres")
     g.add_argument(
-        "--epsilon", type=_epsilon, default="auto", metavar="E|auto", help="edge limit (default auto)"
+        "--epsilon", type=epsilon, default="auto", metavar="E|auto", help="edge limit (default auto)"
     )
     g.add_argument(
         "--min-diameter",
-        type=_positive,
+        type=positive_number,
         default=None,
         metavar="M",
         help="reject loops with a smaller inner diameter (m)",
@@ -108,7 +92,7 @@ def add_batch_parser(sub, parents) -> None:
     )
     g.add_argument(
         "--segment-length",
-        type=_positive,
+        type=positive_number,
         default=None,
         metavar="M",
         help="split loop edges longer than M metres into grasp targets (default 0.015)",

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 import time
 
+from topo_drake.arguments import whole
+
 log = logging.getLogger("topo_drake")
-
-
-def _whole(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
 
 
 def add_pick_parser(sub, parents) -> None:
@@ -42,12 +36,12 @@ def add_pick_parser(sub, parents) -> None:
         help="the hand on the arm: the shipped cell scenario that mounts it (barrett: cell, wsg: cell_wsg)",
     )
     p.add_argument(
-        "--seed", type=_whole, default=0, help="seed of the placement and every random choice (default 0)"
+        "--seed", type=whole, default=0, help="seed of the placement and every random choice (default 0)"
     )
-    p.add_argument("--views", type=_whole, default=1, help="depth cameras fused, 1 to 3 (default 1)")
-    p.add_argument("--attempts", type=_whole, default=3, help="executions in physics at most (default 3)")
+    p.add_argument("--views", type=whole, default=1, help="depth cameras fused, 1 to 3 (default 1)")
+    p.add_argument("--attempts", type=whole, default=3, help="executions in physics at most (default 3)")
     p.add_argument("--scale", type=float, default=1.0, help="scale the object (the paper's real mug: 2.5)")
-    p.add_argument("--workers", type=_whole, default=None, help="processes for the hand hypotheses")
+    p.add_argument("--workers", type=whole, default=None, help="processes for the hand hypotheses")
     p.add_argument(
         "--json", metavar="PATH", help="write the scenario, seed, object pose, cloud and every attempt"
     )

@@ -13,20 +13,9 @@ import json
 import sys
 from pathlib import Path
 
+from topo_drake.arguments import escape_budget
 from topo_drake.errors import InputError, ParameterError
 from topo_drake.verify.escape import DEFAULT_BUDGET, PLANNERS
-
-
-def _budget(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got '{text}'") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(
-            f"the escape budget must be a positive number of seconds, got {text}"
-        )
-    return value
 
 
 def add_verify_options(p: argparse.ArgumentParser, flag: bool = False) -> None:
@@ -41,7 +30,7 @@ def add_verify_options(p: argparse.ArgumentParser, flag: bool = False) -> None:
         )
     g.add_argument(
         "--escape-budget",
-        type=_budget,
+        type=escape_budget,
         default=DEFAULT_BUDGET,
         metavar="S",
         help=f"CPU seconds of escape search per hypothesis (default {DEFAULT_BUDGET:g})",

@@ -47,6 +47,20 @@ def test_unknown_scenario_name_is_one_line_error(tmp_path):
     assert err.startswith("topo-drake: error: unknown scenario 'nope'; available: barrett")
 
 
+def test_cell_scenario_is_refused_by_grasp_naming_pick(tmp_path):
+    """cell.yaml is a robot cell, not a hand scenario: grasp neither lists nor loads it, and
+    says which command runs it."""
+    from cli_run import one_error_line, run_main
+
+    code, out, err = run_main("grasp", "torus", "--scenario", "cell", "--out", tmp_path / "out")
+    assert code == 2
+    line = one_error_line(err, "'cell' is a robot-cell scenario", "topo-drake pick OBJECT --scenario cell")
+    assert "hand scenarios: barrett, wsg or a scenario YAML file" in line
+    assert not (tmp_path / "out").exists()
+    code, out, err = run_main("grasp", "torus", "--scenario", "nope", "--out", tmp_path / "out")
+    assert code == 2 and "cell" not in one_error_line(err, "unknown scenario 'nope'")
+
+
 def test_users_scenario_runs_and_is_recorded(tmp_path):
     """A scenario with a short stop rule: every run stops within its cap, and grasps.json
     records the whole scenario (defaults included), loadable again."""

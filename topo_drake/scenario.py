@@ -44,6 +44,9 @@ from topo_drake.hands import get_hand
 from topo_drake.planning import DEFAULT_TIME_BUDGET, PLANNERS
 
 CHILD_NAME = "scenario"
+#: Built-in scenarios whose name starts with this are robot cells (``topo-drake pick``,
+#: ``topo_drake.cell.scenario``), not hand scenarios.
+CELL_PREFIX = "cell"
 
 
 @dataclass
@@ -135,8 +138,10 @@ def _scenarios_dir():
 
 
 def scenario_names() -> list[str]:
-    """Names of the built-in scenarios (the stems of topo_drake/scenarios/*.yaml)."""
-    return sorted(p.name[:-5] for p in _scenarios_dir().iterdir() if p.name.endswith(".yaml"))
+    """Names of the built-in hand scenarios (the stems of topo_drake/scenarios/*.yaml, the
+    robot cells' excluded)."""
+    stems = (p.name[:-5] for p in _scenarios_dir().iterdir() if p.name.endswith(".yaml"))
+    return sorted(s for s in stems if not s.startswith(CELL_PREFIX))
 
 
 def _key_path(node, key: str, path: tuple = ()) -> str | None:
@@ -207,6 +212,11 @@ def load_scenario(source: str | Path | Scenario = "barrett") -> Scenario:
     text = str(source)
     builtin = _scenarios_dir() / f"{text}.yaml"
     if "/" not in text and not text.endswith((".yaml", ".yml")) and builtin.is_file():
+        if text.startswith(CELL_PREFIX):
+            raise InputError(
+                f"{text!r} is a robot-cell scenario: run it with 'topo-drake pick OBJECT --scenario {text}' "
+                f"(hand scenarios: {', '.join(scenario_names())} or a scenario YAML file)"
+            )
         return _parse(builtin.read_text(), f"{text}.yaml (built-in)", text)
     path = Path(text)
     if not path.is_file():

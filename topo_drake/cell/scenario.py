@@ -18,6 +18,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
 
 from topo_drake.errors import InputError
+from topo_drake.scenario import CELL_PREFIX
 
 SCENARIOS_DIR = Path(str(resources.files("topo_drake") / "scenarios"))
 DEFAULT_CELL = "cell"
@@ -156,8 +157,8 @@ class CellScenario:
 
 
 def cell_scenario_names() -> list[str]:
-    """Cell scenarios shipped with the package (file stems starting with ``cell``)."""
-    return sorted(p.stem for p in SCENARIOS_DIR.glob("cell*.yaml"))
+    """Cell scenarios shipped with the package (file stems starting with ``CELL_PREFIX``)."""
+    return sorted(p.stem for p in SCENARIOS_DIR.glob(f"{CELL_PREFIX}*.yaml"))
 
 
 def load_cell_scenario(source: str | Path | CellScenario = DEFAULT_CELL) -> CellScenario:

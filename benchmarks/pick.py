@@ -36,8 +36,8 @@ def _seeds(text: str) -> list[int]:
 
 def by_handle(result) -> bool | None:
     """Whether the cup was lifted by a loop round its handle: the loop's vertices, in the cup's
-    own frame (handle on +x, body radius ``objects.CUP["radius"]``), lie outside the body."""
-    from topo_drake.objects import CUP
+    own frame (handle on +x, body radius ``objects.shapes.CUP["radius"]``), lie outside the body."""
+    from topo_drake.objects.shapes import CUP
     from topo_drake.poses import as_pose
 
     if not result.success:

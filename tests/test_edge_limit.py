@@ -23,7 +23,8 @@ from scipy.sparse.csgraph import connected_components
 from topo_drake.holes import crossing_number, hole_curves, linking_numbers
 from topo_drake.invariants import gauss_linking
 from topo_drake.io import sample_surface
-from topo_drake.objects import TORUS, get_mesh
+from topo_drake.objects import get_mesh
+from topo_drake.objects.shapes import TORUS
 from topo_drake.topology import DelaunayFiltration, betti_curve, find_loops, h1_persistence
 from topo_drake.topology.edge_limit import class_plateaus, outside_levels, surface_classes
 

@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from topo_drake import objects
 from topo_drake.errors import InputError, ParameterError
+from topo_drake.objects import shapes
 
 REPO = Path(__file__).resolve().parent.parent
 PROCEDURAL = [n for n, s in objects.OBJECTS.items() if s.source == "procedural"]
@@ -182,10 +183,10 @@ def test_ycb_scans_load():
 def test_cup_handle_admits_barrett_fingers():
     """At scale 1 the handle leaves a free opening >= 5 cm deep and >= 6 cm high (fingers ~25 mm)."""
     mesh = objects.get_mesh("cup")
-    R = objects.CUP["radius"]
+    R = shapes.CUP["radius"]
     # probe a 25 mm x 25 mm finger cross-section: points on a grid in the opening's mid plane
     # are outside the solid and farther than half a finger width from it
-    zc = 0.5 * objects.CUP["height"] + 0.003
+    zc = 0.5 * shapes.CUP["height"] + 0.003
     xs = np.linspace(R + 0.0125, R + 0.055 - 0.0125, 5)
     zs = np.linspace(zc - 0.035 + 0.0125, zc + 0.035 - 0.0125, 5)
     probe = np.array([[x, 0.0, z] for x in xs for z in zs])

@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from topo_drake.errors import GeometryError
-from topo_drake.objects import _box
+from topo_drake.objects.primitives import box
 from topo_drake.planning import OBSTRUCTION_DISTANCE, straight_line_obstruction
 
 DOWN = np.array([0.0, 0.0, -1.0])
@@ -19,12 +19,12 @@ M = np.array([0.0, 0.0, 0.01])  # on the top face of the bar
 HAND = M + 0.5 * DOWN  # the hand 50 cm below, the line runs down through the bar
 
 
-BAR = _box([-0.1, -0.01, -0.01], [0.1, 0.01, 0.01])  # 2 x 2 cm bar along x
+BAR = box([-0.1, -0.01, -0.01], [0.1, 0.01, 0.01])  # 2 x 2 cm bar along x
 
 
 def _slab(z_top: float, thickness: float = 0.02) -> trimesh.Trimesh:
     """A 30 x 30 cm plate whose top face is at z_top (m)."""
-    return _box([-0.15, -0.15, z_top - thickness], [0.15, 0.15, z_top])
+    return box([-0.15, -0.15, z_top - thickness], [0.15, 0.15, z_top])
 
 
 def _with(*parts) -> trimesh.Trimesh:
@@ -62,10 +62,10 @@ def test_line_leaving_the_bar_at_once():
 def test_cracks_inside_the_bar_are_not_obstacles():
     """A 1 mm crack through the bar (a noisy surface's artefact) keeps it one bar; a 2 cm gap
     makes the lower half another part of the object."""
-    upper = _box([-0.1, -0.01, 0.0005], [0.1, 0.01, 0.01])
-    lower = _box([-0.1, -0.01, -0.02], [0.1, 0.01, -0.0005])
+    upper = box([-0.1, -0.01, 0.0005], [0.1, 0.01, 0.01])
+    lower = box([-0.1, -0.01, -0.02], [0.1, 0.01, -0.0005])
     assert straight_line_obstruction(trimesh.util.concatenate([upper, lower]), HAND, M) is None
-    far_lower = _box([-0.1, -0.01, -0.04], [0.1, 0.01, -0.02])
+    far_lower = box([-0.1, -0.01, -0.04], [0.1, 0.01, -0.02])
     got = straight_line_obstruction(trimesh.util.concatenate([upper, far_lower]), HAND, M)
     assert got == pytest.approx(0.05, abs=1e-9)
 

@@ -33,7 +33,7 @@ import numpy as np
 import trimesh
 
 from topo_drake.errors import GeometryError, InputError, ParameterError
-from topo_drake.objects import _difference, _segment_capsule, _torus, _union
+from topo_drake.objects.primitives import difference, segment_capsule, torus, union
 
 MANIFEST = "manifest.json"
 
@@ -89,7 +89,7 @@ def make_mug(
     cavity_h = height - bottom + 0.01  # cut through the top
     cavity = trimesh.creation.cylinder(radius=radius - wall, height=cavity_h, sections=64)
     cavity.apply_translation([0, 0, bottom + cavity_h / 2])
-    shell = _difference(body, cavity)
+    shell = difference(body, cavity)
     rb, ra = handle_bar, 0.9 * handle_bar  # arms thinner than the bar: their ends lie inside it
     zc = 0.5 * height
     z_lo = zc - 0.5 * handle_free_height - ra
@@ -98,11 +98,11 @@ def make_mug(
     x_root = radius - wall + ra + 0.001  # arm ends inside the wall, clear of the cavity
     count = (12, 12)
     parts = [
-        _segment_capsule([x_root, 0, z_lo], [x_bar, 0, z_lo], ra, count),
-        _segment_capsule([x_root, 0, z_hi], [x_bar, 0, z_hi], ra, count),
-        _segment_capsule([x_bar, 0, z_lo], [x_bar, 0, z_hi], rb, count),
+        segment_capsule([x_root, 0, z_lo], [x_bar, 0, z_lo], ra, count),
+        segment_capsule([x_root, 0, z_hi], [x_bar, 0, z_hi], ra, count),
+        segment_capsule([x_bar, 0, z_lo], [x_bar, 0, z_hi], rb, count),
     ]
-    mug = _union([shell] + parts)
+    mug = union([shell] + parts)
     mug.apply_transform(trimesh.transformations.rotation_matrix(yaw, [0, 0, 1]))
     return mug
 
@@ -122,7 +122,7 @@ def make_family_torus(
 ) -> trimesh.Trimesh:
     """A solid torus (ring radius ``major``, tube ``minor``, m) at the origin, turned by
     ``angle`` rad about the unit ``axis`` (3,). Genus 1."""
-    mesh = _torus(major, minor, sections=(64, 24))
+    mesh = torus(major, minor, sections=(64, 24))
     mesh.apply_transform(trimesh.transformations.rotation_matrix(angle, axis))
     return mesh
 

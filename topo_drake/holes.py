@@ -10,7 +10,7 @@ computes that number twice, by the Gauss linking integral
 crossings of the rectangle's flat spanning disk, and raises when they disagree.
 
 Each rectangle is (4, 3) points p0, p1, p2, p3 (not repeated at the end), p0 -> p1 through
-the opening. Positions come from the objects' own dimensions (``objects.CUP`` etc.) and, for
+the opening. Positions come from the objects' own dimensions (``objects.shapes.CUP`` etc.) and, for
 the two YCB scans, from the centroids of the openings in planar sections of the scan
 meshes (the mug's handle at y = 0, the scissors' finger rings at z = 0.0968 m).
 """
@@ -21,6 +21,7 @@ import numpy as np
 
 from topo_drake import objects
 from topo_drake.errors import GeometryError, InputError, ParameterError
+from topo_drake.objects import shapes
 
 #: How far (m, at scale 1) the rectangles reach beyond the objects.
 _FAR = 0.35
@@ -59,20 +60,20 @@ def _torus() -> list[np.ndarray]:
 
 
 def _double_torus() -> list[np.ndarray]:
-    R, r = objects.DOUBLE_TORUS["major"], objects.DOUBLE_TORUS["minor"]
+    R, r = shapes.DOUBLE_TORUS["major"], shapes.DOUBLE_TORUS["minor"]
     dx = R - 0.5 * r
     return [_ring_axis(-dx, 0.0, 0.0, -_FAR), _ring_axis(dx, 0.0, 0.0, _FAR)]
 
 
 def _cup(scale: float = 1.0) -> list[np.ndarray]:
-    c = objects.CUP
+    c = shapes.CUP
     x = c["radius"] + 0.5 * c["handle_free_depth"]  # the opening's middle, in the plane y = 0
     z = 0.5 * c["height"] + 0.003
     return [scale * _rectangle([x, -0.2, z], [x, 0.2, z], [0.0, 0.0, 0.3])]
 
 
 def _chair() -> list[np.ndarray]:
-    c = objects.CHAIR
+    c = shapes.CHAIR
     zs, sill, win, bh = c["seat_height"], c["sill"], c["window"], c["bar_height"]
     top = 0.7  # above the chair (0.43 m high)
     out = []
@@ -87,7 +88,7 @@ def _chair() -> list[np.ndarray]:
 
 
 def _scissors() -> list[np.ndarray]:
-    R, r = objects.SCISSORS["ring_major"], objects.SCISSORS["ring_minor"]
+    R, r = shapes.SCISSORS["ring_major"], shapes.SCISSORS["ring_minor"]
     dx = R - 0.5 * r
     return [_ring_axis(-dx, -R, 0.0, -_FAR), _ring_axis(dx, -R, 0.0, _FAR)]
 

@@ -35,10 +35,10 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.parsing import ModelDirective, ModelDirectives
 
 from topo_drake.collision import VhacdParams
-from topo_drake.constants import PLANNING_CLEARANCE
+from topo_drake.constants import COLLISION_DISTANCE, PLANNING_CLEARANCE
 from topo_drake.control.controllers import ControllerParams
 from topo_drake.control.stop_rule import StopRule
-from topo_drake.control.task_map import COLLISION_DISTANCE, SAFETY_DISTANCE
+from topo_drake.control.task_map import SAFETY_DISTANCE
 from topo_drake.errors import InputError, ParameterError
 from topo_drake.hands import get_hand
 from topo_drake.planning import DEFAULT_TIME_BUDGET, PLANNERS

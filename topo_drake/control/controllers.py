@@ -34,6 +34,7 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.systems.framework import LeafSystem
 from scipy.optimize import nnls
 
+from topo_drake.constants import SAFETY_CLEARANCE
 from topo_drake.control import CONTROLLERS
 from topo_drake.errors import ParameterError
 
@@ -72,7 +73,7 @@ class ControllerParams:
     max_finger_speed: float | None = 2.0
     alpha: float = 0.003
     lever: float = 0.05
-    clearance: float = 0.0015
+    clearance: float = SAFETY_CLEARANCE
     damping: float = 0.5
 
     def finger_speed(self, hand) -> np.ndarray:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from topo_drake.constants import PENETRATION_TOLERANCE
 from topo_drake.errors import ParameterError
 
 
@@ -29,7 +30,7 @@ class StopRule:
     min_gain: float = 0.01
     max_iterations: int = 1500
     stuck_iterations: int = 25
-    max_penetration: float = 0.001
+    max_penetration: float = PENETRATION_TOLERANCE
 
     def check(self) -> "StopRule":
         """This, after checking the counts are positive and the tolerances non-negative (ParameterError)."""

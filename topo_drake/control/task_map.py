@@ -32,10 +32,10 @@ from pydrake.common.value import AbstractValue
 from pydrake.geometry import QueryObject
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex, ValueProducer
 
+from topo_drake.constants import COLLISION_DISTANCE
 from topo_drake.errors import GeometryError
 from topo_drake.invariants import winding_number_gradient
 
-COLLISION_DISTANCE = 0.01  # m, support of the collision potential (paper: 1 cm)
 SAFETY_DISTANCE = 0.02  # m, pairs reported to the controllers' safety filter
 SMOOTH_ABS_EPS = 1e-3  # m
 

@@ -6,7 +6,8 @@ import trimesh
 from conftest import torus_points
 
 from topo_drake.errors import InputError, ParameterError, PointCloudError
-from topo_drake.io import load_points, parse_view, sample_surface, validate_points, visible_points
+from topo_drake.io import load_points, parse_view, sample_surface, visible_points
+from topo_drake.validation import validate_points
 
 
 def write_cloud(path, pts):

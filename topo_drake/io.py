@@ -1,12 +1,9 @@
 """Input: point clouds and meshes from files or built-in objects, validated, in metres.
 
 Every downstream stage consumes a :class:`PointCloud` whose ``points`` are a finite float64
-array of shape (N, 3) in metres with N >= 10, no duplicates, and a non-degenerate spread.
-
-Readers, by file extension:
-
-- point clouds: ``.ply`` (without faces) ``.pcd`` ``.xyz`` ``.txt`` ``.csv`` ``.npy``
-- meshes: ``.obj`` ``.stl`` ``.ply`` (with faces) ``.off`` ``.glb``
+array of shape (N, 3) in metres with N >= 10, no duplicates, and a non-degenerate spread
+(``topo_drake.validation``). Files are read by ``topo_drake.readers`` (one reader per
+format, after ``topo_drake.formats`` checked the file against its own header).
 
 A mesh becomes points by uniform surface sampling (paper Sec. IV): ``points`` samples
 (default 2100) with zero-mean Gaussian noise of standard deviation ``noise`` metres (default
@@ -14,9 +11,6 @@ A mesh becomes points by uniform surface sampling (paper Sec. IV): ``points`` sa
 position (open3d's hidden point removal, before the noise is added) to mimic one depth view;
 ``scale`` scales the input about the origin (the paper scales its real mug by 2.5).
 
-Files are checked against their own headers first (``topo_drake.formats``: truncated data,
-header counts that disagree with the data, a mesh without faces, unreadable text). A mesh
-that is not watertight is accepted with a note (sampling its surface is still meaningful).
 Clouds above ``downsample.DOWNSAMPLE_ABOVE`` points are reduced by a voxel grid unless
 ``downsample=False``, and ``topo_drake.memory`` refuses sizes the machine cannot hold before
 they are allocated. Units: a bounding box above 5 m is an error with the centimetre or
@@ -33,29 +27,18 @@ import numpy as np
 
 from topo_drake import interrupts, memory, status
 from topo_drake.downsample import DOWNSAMPLE_ABOVE, voxel_downsample, voxel_spacing
-from topo_drake.errors import InputError, ParameterError, PointCloudError
-from topo_drake.formats import check_file
+from topo_drake.errors import ParameterError, PointCloudError
+from topo_drake.hands import HANDS, get_hand
+from topo_drake.readers import read_source
+from topo_drake.validation import MIN_POINTS, drop_nonfinite, validate_points
 
 log = logging.getLogger(__name__)
 
 DEFAULT_POINTS = 2100
 DEFAULT_NOISE = 0.003  # m, Gaussian sigma (paper Sec. IV)
-MIN_POINTS = 10
-MAX_NONFINITE_FRACTION = 0.01
-MAX_DIAGONAL = 5.0  # m; a larger bounding box is almost surely in centimetres or millimetres
-MAX_COORDINATE = 1e6  # m; larger coordinates are corrupt data, not units
-MM_DIAGONAL = 60.0  # m; above this a hand-sized object is in millimetres rather than centimetres
 LARGE_DIAGONAL = 1.5  # m; above this the object is larger than a hand grasps (centimetre hint)
 MAX_NOISE = 0.05  # m; a larger sigma is almost surely in millimetres
-HAND_MIN_LOOP = 0.03  # m; default smallest graspable inner diameter for the voxel spacing
 SAMPLE_CHUNK = 1_000_000  # surface samples drawn at a time (bounds the temporaries)
-FLATNESS_TOLERANCE = 1e-3  # relative singular value below which the cloud is degenerate
-DUPLICATE_TOLERANCE = 1e-9  # m; points closer than this (on a grid) are merged
-
-CLOUD_EXTENSIONS = (".pcd", ".xyz", ".txt", ".csv", ".npy")
-MESH_EXTENSIONS = (".obj", ".stl", ".off", ".glb")
-EITHER_EXTENSIONS = (".ply",)
-SUPPORTED_EXTENSIONS = CLOUD_EXTENSIONS + MESH_EXTENSIONS + EITHER_EXTENSIONS
 
 
 @dataclass
@@ -83,7 +66,7 @@ def load_points(
     view: tuple[float, float, float] | np.ndarray | None = None,
     scale: float = 1.0,
     downsample: bool = True,
-    min_loop_diameter: float = HAND_MIN_LOOP,
+    min_loop_diameter: float | None = None,
     **object_params,
 ) -> PointCloud:
     """Load a file or built-in object as a validated point cloud.
@@ -99,7 +82,8 @@ def load_points(
         scale: uniform scale factor applied first (about the origin).
         downsample: reduce clouds above DOWNSAMPLE_ABOVE points with a voxel grid (else keep
             them, if memory allows).
-        min_loop_diameter: the hand's smallest graspable inner diameter (m), for the voxel edge.
+        min_loop_diameter: the hand's smallest graspable inner diameter (m), for the voxel edge
+            (default: the default hand's ``min_loop_diameter``).
         **object_params: parameters of a built-in object (for example ``scale`` of the cup is
             passed as ``object_scale``).
 
@@ -111,7 +95,7 @@ def load_points(
     name = str(source)
     if points is not None:
         _require_memory(points, downsample, f"--points {points}")
-    mesh, cloud, notes = _read_source(source, object_params)
+    mesh, cloud, notes = read_source(source, object_params)
     interrupts.check()
     if mesh is not None:
         mesh = mesh.copy()
@@ -135,6 +119,8 @@ def load_points(
         xyz += rng.normal(0.0, sigma, size=xyz.shape)
     if len(xyz) > DOWNSAMPLE_ABOVE and downsample:
         n_full = len(xyz)
+        if min_loop_diameter is None:
+            min_loop_diameter = get_hand(HANDS.default).min_loop_diameter
         xyz, spacing = voxel_downsample(xyz, voxel_spacing(sigma, min_loop_diameter))
         notes.append(
             f"{n_full} points are more than {DOWNSAMPLE_ABOVE}: reduced to {len(xyz)} by a "
@@ -179,147 +165,6 @@ def _check_parameters(points, noise, scale, view, seed=0) -> None:
             raise ParameterError(f"--view must be three finite coordinates X,Y,Z in metres, got {view}")
 
 
-def _read_source(source, object_params):
-    """Return (mesh, None, notes) or (None, points (N,3), notes) for a path or a built-in name.
-
-    A bare name (no folder, no extension) of a built-in object is the object even when a
-    folder of that name exists (a result folder ``cup`` does not shadow the built-in cup)."""
-    path = Path(source)
-    from topo_drake import objects
-
-    interrupts.check()  # trimesh's import swallows a KeyboardInterrupt (except BaseException)
-
-    if not path.suffix and path.parent == Path(".") and str(source) in objects.OBJECTS:
-        return objects.get_mesh(str(source), **object_params), None, []
-    if not path.exists():
-        if path.suffix or path.parent != Path("."):
-            raise InputError(f"no such file: {source}")
-        raise InputError(
-            f"'{source}' is neither a file nor a built-in object "
-            f"(built-in: {', '.join(objects.object_names())})"
-        )
-    if path.is_dir():
-        raise InputError(f"'{source}' is a directory, not a point cloud or mesh file")
-    if object_params:
-        raise ParameterError(f"object parameters {sorted(object_params)} apply to built-in objects only")
-    ext = path.suffix.lower()
-    if ext not in SUPPORTED_EXTENSIONS:
-        raise InputError(
-            f"unknown file extension '{ext or path.name}' of {source} "
-            f"(supported: {' '.join(SUPPORTED_EXTENSIONS)})"
-        )
-    try:
-        check_file(path, ext)
-        if ext in CLOUD_EXTENSIONS:
-            return None, _read_cloud(path, ext), []
-        return _read_mesh_or_ply_cloud(path)
-    except (InputError, PointCloudError):
-        raise
-    except UnicodeDecodeError as exc:
-        raise InputError(
-            f"cannot read {source}: not UTF-8 or ASCII text (byte at offset {exc.start})"
-        ) from exc
-    except PermissionError as exc:
-        raise InputError(f"cannot read {source}: permission denied") from exc
-    except MemoryError as exc:
-        raise InputError(f"cannot read {source}: its contents do not fit in memory") from exc
-    except Exception as exc:  # every reader's own failure becomes one clear line
-        raise InputError(f"cannot read {source}: {_one_line(exc)}") from exc
-
-
-def _one_line(exc: Exception) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__
-
-
-def _read_cloud(path: Path, ext: str) -> np.ndarray:
-    """Read an (N,3) array of points from a .npy, .pcd or text file."""
-    if ext == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except ValueError:
-            raise InputError(f"cannot read {path}: not a NumPy .npy array of numbers") from None
-    elif ext == ".pcd":
-        arr = _read_pcd(path)
-    else:
-        arr = _read_text_cloud(path)
-    arr = np.asarray(arr)
-    if arr.size == 0:
-        return np.zeros((0, 3))
-    if arr.ndim != 2 or arr.shape[1] < 3 or not np.issubdtype(arr.dtype, np.number):
-        raise InputError(
-            f"cannot read {path}: expected rows of x y z coordinates, got an array of shape {arr.shape}"
-        )
-    return arr[:, :3].astype(np.float64)
-
-
-def _read_text_cloud(path: Path) -> np.ndarray:
-    """Rows of numbers separated by commas, semicolons or white space; a header line is skipped."""
-    text = path.read_text(errors="strict")
-    rows = []
-    for line in text.replace(";", " ").replace(",", " ").splitlines():
-        fields = line.split()
-        if not fields or fields[0].startswith("#"):
-            continue
-        try:
-            rows.append([float(f) for f in fields[:3]])
-        except ValueError:
-            if rows:  # a non-numeric line after data is corruption, not a header
-                raise InputError(f"cannot read {path}: non-numeric line '{line.strip()[:40]}'") from None
-            continue
-        if len(rows[-1]) < 3:
-            raise InputError(f"cannot read {path}: a line has fewer than 3 coordinates")
-    return np.array(rows, dtype=np.float64).reshape(-1, 3)
-
-
-def _read_pcd(path: Path) -> np.ndarray:
-    import open3d as o3d  # heavy: only for .pcd files
-
-    with path.open("rb") as f:
-        if not f.read(64).lstrip().startswith((b"#", b"VERSION", b"FIELDS")):
-            raise InputError(f"cannot read {path}: not a PCD file (no PCD header)")
-    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        pcd = o3d.io.read_point_cloud(str(path), format="pcd")
-    pts = np.asarray(pcd.points, dtype=np.float64)
-    if len(pts) == 0:
-        raise InputError(f"cannot read {path}: open3d found no points in the PCD data")
-    return pts
-
-
-def _read_mesh_or_ply_cloud(path: Path):
-    """Read a mesh file with trimesh; a .ply without faces is a point cloud."""
-    import trimesh
-
-    loaded = trimesh.load(str(path), force=None, process=False)
-    if isinstance(loaded, trimesh.Scene):
-        if not loaded.geometry:
-            raise InputError(f"cannot read {path}: the file holds no geometry")
-        loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
-    if isinstance(loaded, trimesh.PointCloud):
-        return None, np.asarray(loaded.vertices, dtype=np.float64), []
-    if not isinstance(loaded, trimesh.Trimesh):
-        raise InputError(f"cannot read {path}: unsupported geometry {type(loaded).__name__}")
-    if len(loaded.faces) == 0:
-        if path.suffix.lower() != ".ply":
-            raise InputError(f"cannot read {path}: the mesh has {len(loaded.vertices)} vertices but no faces")
-        return None, np.asarray(loaded.vertices, dtype=np.float64), []
-    if not np.all(np.isfinite(loaded.vertices)):
-        raise InputError(f"cannot read {path}: the mesh has non-finite vertex coordinates")
-    if loaded.faces.min() < 0 or loaded.faces.max() >= len(loaded.vertices):
-        raise InputError(f"cannot read {path}: a face refers to a vertex the file does not have")
-    with np.errstate(all="ignore"):
-        area = float(loaded.area)
-    if not area > 0:
-        raise PointCloudError(f"the mesh in {path} has zero surface area")
-    notes = []
-    if not loaded.is_watertight:
-        notes.append(
-            f"the mesh in {path} is not watertight (it has holes or open edges); its surface "
-            f"is sampled as it is"
-        )
-    return loaded, None, notes
-
-
 def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
     """Sample n points uniformly by area on a triangle mesh.
 
@@ -346,68 +191,6 @@ def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
         t = tris[face]
         out[lo : lo + m] = a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
     return out
-
-
-def drop_nonfinite(points: np.ndarray, name: str | None = None) -> tuple[np.ndarray, list[str]]:
-    """Drop rows with NaN or inf when under 1 % of the cloud (depth sensors mark missing
-    returns so); else raise PointCloudError (naming ``name``, the input, when given)."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    finite = np.all(np.isfinite(points), axis=1)
-    bad = int((~finite).sum())
-    if bad == 0:
-        return points, []
-    if len(points) == 0 or bad / len(points) >= MAX_NONFINITE_FRACTION:
-        where = f" of {name}" if name else ""
-        raise PointCloudError(
-            f"{bad} of {len(points)} points{where} have NaN or infinite coordinates "
-            f"({100 * bad / max(len(points), 1):.1f} %, at most 1 % can be dropped)"
-        )
-    where = f" of {name}" if name else ""
-    return points[finite], [f"dropped {bad} points{where} with NaN or infinite coordinates"]
-
-
-def validate_points(points: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """Check a cloud is usable by the topology stage.
-
-    Args:
-        points: (N, 3) array-like, metres.
-
-    Returns:
-        (points (M, 3) float64 with NaN rows dropped and duplicates merged, notes).
-
-    Raises:
-        PointCloudError: empty, too many non-finite values, fewer than 10 points, (nearly)
-            coplanar or collinear, or a bounding box that looks like millimetres.
-    """
-    points = np.asarray(points, dtype=np.float64)
-    if points.size == 0:
-        raise PointCloudError("the point cloud is empty")
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise PointCloudError(f"points must have shape (N, 3), got {points.shape}")
-    points, notes = drop_nonfinite(points)
-    keys = np.round(points / DUPLICATE_TOLERANCE).astype(np.int64) if len(points) else points
-    _, first = np.unique(keys, axis=0, return_index=True)
-    if len(first) < len(points):
-        notes.append(f"merged {len(points) - len(first)} duplicate points")
-        points = points[np.sort(first)]
-    if len(points) < MIN_POINTS:
-        raise PointCloudError(f"only {len(points)} distinct points; at least {MIN_POINTS} are needed")
-    biggest = float(np.abs(points).max())
-    if biggest > MAX_COORDINATE:
-        raise PointCloudError(f"the coordinates reach {biggest:.3g} m, beyond any object (a corrupt file?)")
-    with np.errstate(all="ignore"):
-        diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-    if not diagonal <= MAX_DIAGONAL:
-        unit, factor = ("millimetres", "0.001") if not diagonal <= MM_DIAGONAL else ("centimetres", "0.01")
-        raise PointCloudError(
-            f"the bounding box diagonal is {diagonal:.3g} m, which looks like {unit}; try --scale {factor}"
-        )
-    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    if sv[0] <= 0 or sv[1] <= FLATNESS_TOLERANCE * sv[0]:
-        raise PointCloudError("the points are (nearly) collinear: no solid to find loops in")
-    if sv[2] <= FLATNESS_TOLERANCE * sv[0]:
-        raise PointCloudError("the points are (nearly) coplanar: no solid to find loops in")
-    return points, notes
 
 
 def visible_points(points: np.ndarray, camera: np.ndarray, radius_factor: float = 100.0) -> np.ndarray:

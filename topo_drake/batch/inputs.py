@@ -94,7 +94,7 @@ def _manifest_jobs(path: Path) -> list[ObjectJob]:
 
 
 def _supported(path: Path) -> bool:
-    from topo_drake.io import SUPPORTED_EXTENSIONS
+    from topo_drake.readers import SUPPORTED_EXTENSIONS
 
     return path.is_file() and path.suffix.lower() in SUPPORTED_EXTENSIONS
 

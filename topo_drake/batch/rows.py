@@ -157,7 +157,7 @@ def grasps_data(job, seed: int, meta: dict, results: list[dict], opts, wall_seco
     """(grasps.json data, GraspResult summary) of a run, as ``topo-drake grasp`` writes them,
     with the ``input_options`` that ``topo-drake verify`` rebuilds the object from (a built-in
     name or the input's path as the batch was given it)."""
-    from topo_drake.grasp import GraspResult
+    from topo_drake.hypotheses import GraspResult
     from topo_drake.scenario import scenario_for
 
     hyps = sorted((r for r in results), key=lambda r: (r["hypothesis"].loop, r["hypothesis"].segment))

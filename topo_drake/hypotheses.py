@@ -1,0 +1,138 @@
+"""What Procedure 1 produces and how it is scored: one :class:`GraspHypothesis` per start
+pose (accepted or rejected), the :class:`GraspResult` of an object with its summary (the
+paper's Fig. 7/9 counts and GLI shares), and the Gauss-linking score of a grasp."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from topo_drake.constants import GLI_THRESHOLDS
+from topo_drake.errors import GeometryError
+
+
+@dataclass
+class GraspHypothesis:
+    """One grasp hypothesis (or rejected start when ``accepted`` is False).
+
+    target: the segment frame {M, T, V1, V2} the hand wraps around (segment ``segment`` of the
+    loop subdivided by ``subdivide_loop``); start_pose and pose [x, y, z, qw, qx, qy, qz] of
+    the palm (m); straight_line_accepted: the paper's obstruction test passed at the heuristic
+    start; approach_path: the planned waypoints (poses) with ``approach`` "rrt" (the
+    controller starts at the last), start_kind "heuristic" or "sphere", planning_seconds;
+    u (nu,) rad; control_curves list of (n_j, 3)
+    lists (m); gauss_linking (l,) of each curve with the loop; min_distance (m) hand-object.
+    """
+
+    loop: int
+    segment: int
+    approach: str
+    accepted: bool
+    reason: str = ""
+    start_pose: list = field(default_factory=list)
+    target: dict = field(default_factory=dict)
+    straight_line_accepted: bool = True
+    start_kind: str = "heuristic"
+    approach_path: list = field(default_factory=list)
+    planning_seconds: float = 0.0
+    pose: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    control_curves: list = field(default_factory=list)
+    gauss_linking: list = field(default_factory=list)
+    max_gauss_linking: float = float("nan")
+    min_distance: float = float("nan")
+    iterations: int = 0
+    stop: str = ""
+    windings: list = field(default_factory=list)
+    autograsp: dict = field(default_factory=dict)
+    seconds: float = 0.0
+    verification: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class GraspResult:
+    """All hypotheses of one object, with the loops they grasp around and the timings.
+
+    input_options: what rebuilds the object (input, sampling options, edge limit, hand,
+    scenario; set by the CLI, read by ``topo-drake verify``), written to the JSON when set.
+    """
+
+    loops: object
+    hypotheses: list[GraspHypothesis]
+    rejected: list[GraspHypothesis]
+    approach: str
+    controller: str
+    hand: str
+    seconds: dict
+    input_options: dict = field(default_factory=dict)
+    scenario: dict | None = None  # Scenario.to_dict() of the settings the hypotheses were made with
+
+    def summary(self) -> dict:
+        """Counts of the paper's Fig. 7/9: starts generated/rejected, hypotheses, GLI shares."""
+        g = np.array([h.max_gauss_linking for h in self.hypotheses], dtype=float)
+        n = len(g)
+        graspable = [k for k, lp in enumerate(self.loops.loops) if lp.graspable]
+        everything = self.hypotheses + self.rejected
+        out = {
+            "loops": len(self.loops.loops),
+            "graspable_loops": len(graspable),
+            "start_poses": n + len(self.rejected),
+            "rejected": len(self.rejected),
+            "hypotheses": n,
+            "accepted_straight": int(sum(h.straight_line_accepted for h in everything)),
+            "accepted_rrt": n if self.approach == "rrt" else None,
+        }
+        for t in GLI_THRESHOLDS:
+            out[f"gli>={t}"] = float(np.mean(g >= t)) if n else 0.0
+        out["median_gli"] = float(np.median(g)) if n else float("nan")
+        out["seconds"] = self.seconds.get("total", 0.0)
+        if any(h.verification for h in self.hypotheses):
+            from topo_drake.verify.summary import verification_summary
+
+            out.update(verification_summary(self.hypotheses))
+        return out
+
+    def to_dict(self) -> dict:
+        data = self.loops.to_dict()
+        data.update(
+            {
+                "approach": self.approach,
+                "controller": self.controller,
+                "hand": self.hand,
+                "hypotheses": [h.to_dict() for h in self.hypotheses],
+                "rejected": [h.to_dict() for h in self.rejected],
+                "summary": self.summary(),
+            }
+        )
+        if self.scenario is not None:
+            data["scenario"] = self.scenario
+        data["seconds"] = {**data.get("seconds", {}), **{f"grasp_{k}": v for k, v in self.seconds.items()}}
+        if self.input_options:
+            data["input_options"] = dict(self.input_options)
+        return data
+
+
+def linking_scores(curves, loop_vertices, closed: bool = False) -> np.ndarray:
+    """Gauss linking (l,) of each control curve with the closed loop (paper Sec. II-B).
+
+    ``closed`` (a hand's ``closed_curves``) joins each curve's last vertex to its first: the
+    segment across a gripper's fingertips. The Gauss integral of two closed curves is their
+    linking number, an integer; the analytic segment-pair terms sum to it up to round-off
+    (~1e-15), which is removed by rounding to the nearest integer.
+    A curve touching the loop (possible only in penetration) has no defined linking; it is
+    then evaluated with the curves moved 1 micrometre along +z rather than raising, since
+    the grasp itself exists.
+    """
+    from topo_drake.invariants import gauss_linking_many
+
+    stack = np.stack(curves)
+    try:
+        g = gauss_linking_many(stack, loop_vertices, closed_a=closed, closed_b=True)
+    except GeometryError:
+        moved = stack + np.array([0.0, 0.0, 1e-6])
+        g = gauss_linking_many(moved, loop_vertices, closed_a=closed, closed_b=True)
+    return np.round(g) + 0.0 if closed else g

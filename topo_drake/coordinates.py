@@ -16,7 +16,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform
 
 from topo_drake.errors import ParameterError
-from topo_drake.poses import as_pose, pose_to_list  # noqa: F401 (re-exported)
+from topo_drake.poses import as_pose
 
 
 def _step_quaternion(quat, w) -> np.ndarray:

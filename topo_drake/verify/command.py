@@ -55,7 +55,7 @@ def options_from_args(args, seed: int | None = None):
 def input_options(args, loops_result, hand: str, scenario: str | None = None) -> dict:
     """What ``verify`` needs to rebuild the object of a ``grasp`` run (into grasps.json);
     scenario None: the hand's own."""
-    from topo_drake.scene import scenario_for
+    from topo_drake.scenario import scenario_for
 
     scenario = str(scenario_for(hand, scenario))
     return {
@@ -146,7 +146,7 @@ def load_object(data: dict, grasps_path="grasps file"):
     """(collision mesh, convex decomposition, scenario) of a grasps file's object."""
     from topo_drake.collision import convex_decomposition
     from topo_drake.io import load_points, parse_view
-    from topo_drake.scene import load_scenario, scenario_for
+    from topo_drake.scenario import load_scenario, scenario_for
     from topo_drake.topology import filtered_delaunay
 
     o = data["input_options"]

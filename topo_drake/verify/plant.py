@@ -96,7 +96,7 @@ def build_hold_plant(
 
     from topo_drake.hands import get_hand
     from topo_drake.packages import configure_package_map
-    from topo_drake.scene import load_scenario
+    from topo_drake.scenario import load_scenario
 
     s = settings or PhysicsSettings()
     sc = load_scenario(scenario)

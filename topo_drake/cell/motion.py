@@ -75,7 +75,7 @@ def plan_joint_path(model, q_start, q_goal, u, settings, seed: int) -> JointPath
     import ompl.base as ob
     import ompl.geometric as og
 
-    from topo_drake.planning.ompl_solver import _OMPL_STATE, _seed_ompl, configure_ompl_output
+    from topo_drake.planning.ompl_solver import start_query
 
     t0 = time.perf_counter()
     checker = Clearance(model, u, settings.clearance, settings.resolution)
@@ -85,10 +85,7 @@ def plan_joint_path(model, q_start, q_goal, u, settings, seed: int) -> JointPath
         return JointPath(False, reason="goal configuration in collision", seconds=time.perf_counter() - t0)
     if checker.motion_free(q_start, q_goal):
         return JointPath(True, np.array([q_start, q_goal]), "", time.perf_counter() - t0, checker.checks)
-    if not _OMPL_STATE["guard"]:
-        configure_ompl_output(_OMPL_STATE["verbose"])
-    _OMPL_STATE["used"] = True
-    _seed_ompl(seed)
+    start_query(seed)
     space = ob.RealVectorStateSpace(7)
     bounds = ob.RealVectorBounds(7)
     for k in range(7):

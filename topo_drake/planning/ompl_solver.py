@@ -83,6 +83,16 @@ def _seed_ompl(seed: int) -> None:
         ou.setLogLevel(level)
 
 
+def start_query(seed: int) -> None:
+    """Ready OMPL for one query: its output configured (once per process, see
+    ``configure_ompl_output``), the process marked as an OMPL user (so that the exit-time
+    leak warnings are hidden) and the global generator seeded with ``seed``."""
+    _OMPL_STATE["used"] = True
+    if not _OMPL_STATE["guard"]:
+        configure_ompl_output(_OMPL_STATE["verbose"])
+    _seed_ompl(seed)  # before any OMPL object that owns a generator
+
+
 def _state_arrays(state) -> tuple[np.ndarray, np.ndarray]:
     """(x (3,), quat wxyz (4,)) of an OMPL SE(3) state."""
     r = state.rotation()
@@ -144,10 +154,7 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
 
     if budget_clock() >= deadline or checker.evaluations >= query_limit:
         return None
-    _OMPL_STATE["used"] = True
-    if not _OMPL_STATE["guard"]:
-        configure_ompl_output(_OMPL_STATE["verbose"])
-    _seed_ompl(seed)  # before any OMPL object that owns a generator
+    start_query(seed)
     lo, hi = planning_bounds(checker, starts + goals)
     space = ob.SE3StateSpace()
     rb = ob.RealVectorBounds(3)

@@ -1,4 +1,4 @@
-"""Benchmark of the grasp pipeline (issue 6): seconds per hypothesis and for the whole cup.
+"""Benchmark of the grasp pipeline: seconds per hypothesis and for the whole cup.
 
 Targets: median <= 0.5 s per hypothesis, <= 10 s for the whole cup (scale 1.0, 2100 points,
 sigma 3 mm) on 2 cores. Measured in the same run as a reference: one control iteration's

@@ -1,10 +1,10 @@
-"""Benchmark: the hand-scene queries of one control iteration (issue 5: <= 1 ms; task map: <= 0.35 ms).
+"""Benchmark: the hand-scene queries of one control iteration (targets: <= 1 ms; task map: <= 0.35 ms).
 
 Cases (torus, scenario defaults), each the median over repeated calls cycling through several
 seeded configurations of the kind named (so that no Drake cache is reused between calls):
 
 - step: set a configuration p = (pose, u) + control curves + their Jacobians + one
-  signed-distance query (max_distance 1 cm) -- issue 5's target, <= 1 ms;
+  signed-distance query (max_distance 1 cm) -- target <= 1 ms;
 - task_kinematics: the combined query the task map evaluates per control iteration (curves,
   their Jacobians, palm centre and its Jacobian, signed distances), after SetPositions, near
   contact, at 1 cm and 2 cm -- target <= 0.35 ms at 1 cm -- against the same four separate calls;

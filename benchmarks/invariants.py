@@ -1,4 +1,4 @@
-"""Benchmark of topo_drake.invariants (issue 4): run as ``python benchmarks/invariants.py``.
+"""Benchmark of topo_drake.invariants: run as ``python benchmarks/invariants.py``.
 
 Measures, on one thread (BLAS/OpenMP pinned to 1 thread before numpy is imported):
 * gauss_linking: segment pairs per second (target >= 1e7) on two linked closed polygons,

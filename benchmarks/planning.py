@@ -1,4 +1,4 @@
-"""Benchmark of the OMPL approach planner (issue 7) on the chair, every loop segment.
+"""Benchmark of the OMPL approach planner on the chair, every loop segment.
 
 For each graspable loop segment (loops from ``find_loops`` on ``load_points("chair")``, targets
 every ~1.5 cm as in the grasp pipeline) it runs ``planning.rrt_approach`` (RRTConnect, 2 s
@@ -10,7 +10,7 @@ budget) and, in the same run, two references:
     pose, 5 mm margin), the unit cost the planner spends its time on.
 
 Prints per object scale the median of ``--repeats`` runs (fresh distance caches each run) of the
-median planning seconds per approach, its ratio to both references, and the figures of the issue:
+median planning seconds per approach, its ratio to both references, and the figures it is judged by:
 start poses accepted by the straight-line test, by a straight motion of the hand (the planner's
 "direct" case) and by RRT; the share of straight-line-blocked segments with a path within 2 s.
 Targets: median <= 0.5 s per approach; RRT accepts >= 1.5x the straight-line test; >= 95 % of

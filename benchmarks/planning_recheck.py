@@ -1,5 +1,5 @@
-"""Independent re-check of every chair approach path (issue 7: "every returned path is
-collision-free when re-checked at 2 mm resolution by an independent check").
+"""Independent re-check of every chair approach path (the target: "every returned
+path is collision-free when re-checked at 2 mm resolution by an independent check").
 
 Plans every graspable chair segment with ``planning.rrt_approach`` (as ``benchmarks/planning.py``)
 and re-checks each returned path with ``tests/test_planning.py``'s ``IndependentCollisionCheck``:

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant  # noqa: E402
 from topo_drake.poses import as_pose, pose_to_list  # noqa: E402
 from topo_drake.scene import HandScene  # noqa: E402
 
-# D-H table of the BH8-280/282 user manual (numbers typed from the issue, not imported).
+# D-H table of the BH8-280/282 user manual (numbers typed in from the manual, not imported from the package).
 AW, A1, A2, A3, DW, D3 = 0.025, 0.05, 0.07, 0.05, 0.084, 0.0095
 PHI2, PHI3 = 0.0, math.radians(42.0)
 R_, J_ = {1: -1, 2: 1, 3: 0}, {1: 1, 2: 1, 3: -1}

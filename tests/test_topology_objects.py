@@ -5,7 +5,7 @@ A loop is a hole's loop when its linking number with the hole's threading curve
 Gauss linking integral checked by a crossing count. Each run's cloud is turned by a random
 rotation; the loops are turned back before the test. The full sweep (every density from
 1,000 to 50,000 points, sigma 0.5 / 1.5 / 3 mm) is ``benchmarks/loops_sweep.py``; here a fast
-subset: 2100 points at sigma 3 mm (the paper's setting) and the issue's real-size targets.
+subset: 2100 points at sigma 3 mm (the paper's setting) and the real-size targets.
 """
 
 import numpy as np

@@ -300,6 +300,15 @@ def test_pick_usage_errors_are_one_line(capsys):
     assert main(["pick", "no_such_object"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "neither a mesh file nor a built-in object" in err[0]
+    for option, value, message in (
+        ("--seed", "-1", "the seed must be a whole number from 0 to 2^63 - 1, got -1"),
+        ("--workers", "0", "expected a positive whole number, got 0"),
+    ):
+        with pytest.raises(SystemExit) as stop:
+            main(["pick", "cup", option, value])
+        assert stop.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"topo-drake: error: argument {option}: {message} (see topo-drake pick --help)"]
 
 
 # ----------------------------------------------------------------------------- one full pick

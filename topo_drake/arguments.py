@@ -12,12 +12,17 @@ import argparse
 INF = float("inf")
 
 
+def _convert(text: str, kind, expected: str):
+    """``kind(text)``, or the error "expected <expected>, got '<text>'"."""
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got '{text}'") from None
+
+
 def whole(text: str) -> int:
     """Any whole number."""
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    return _convert(text, int, "a whole number")
 
 
 def positive_int(text: str) -> int:
@@ -38,10 +43,7 @@ def seed(text: str) -> int:
 
 def number(text: str) -> float:
     """Any number (float)."""
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    return _convert(text, float, "a number")
 
 
 def positive_number(text: str) -> float:
@@ -54,10 +56,7 @@ def positive_number(text: str) -> float:
 
 def escape_budget(text: str) -> float:
     """The escape search's budget: a positive, finite number of seconds."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got '{text}'") from None
+    value = _convert(text, float, "a number of seconds")
     if not 0 < value < INF:
         raise argparse.ArgumentTypeError(
             f"the escape budget must be a positive number of seconds, got {text}"
@@ -69,12 +68,7 @@ def epsilon(text: str) -> float | str:
     """The edge limit: ``auto`` or a positive, finite length in metres."""
     if text == "auto":
         return "auto"
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected 'auto' or an edge limit in metres, got '{text}'"
-        ) from None
+    value = _convert(text, float, "'auto' or an edge limit in metres")
     if not 0 < value < INF:
         raise argparse.ArgumentTypeError(f"the edge limit must be a positive length in metres, got {text}")
     return value

@@ -6,7 +6,7 @@ import logging
 import sys
 import time
 
-from topo_drake.arguments import whole
+from topo_drake.arguments import positive_int, seed, whole
 
 log = logging.getLogger("topo_drake")
 
@@ -36,12 +36,12 @@ def add_pick_parser(sub, parents) -> None:
         help="the hand on the arm: the shipped cell scenario that mounts it (barrett: cell, wsg: cell_wsg)",
     )
     p.add_argument(
-        "--seed", type=whole, default=0, help="seed of the placement and every random choice (default 0)"
+        "--seed", type=seed, default=0, help="seed of the placement and every random choice (default 0)"
     )
     p.add_argument("--views", type=whole, default=1, help="depth cameras fused, 1 to 3 (default 1)")
     p.add_argument("--attempts", type=whole, default=3, help="executions in physics at most (default 3)")
     p.add_argument("--scale", type=float, default=1.0, help="scale the object (the paper's real mug: 2.5)")
-    p.add_argument("--workers", type=whole, default=None, help="processes for the hand hypotheses")
+    p.add_argument("--workers", type=positive_int, default=None, help="processes for the hand hypotheses")
     p.add_argument(
         "--json", metavar="PATH", help="write the scenario, seed, object pose, cloud and every attempt"
     )
@@ -63,14 +63,11 @@ def pick_rows(result) -> list[dict]:
 
 def cmd_pick(args) -> int:
     from topo_drake.cell.pick import pick
-    from topo_drake.errors import ParameterError
     from topo_drake.report import atomic_path, check_writable, format_table, write_json
 
     for path, what in ((args.json, "JSON"), (args.html, "HTML recording")):
         if path:
             check_writable(path, what)
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers must be at least 1, got {args.workers}")
     meshcat = None
     if args.html:
         from pydrake.geometry import StartMeshcat

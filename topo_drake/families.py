@@ -33,7 +33,8 @@ import numpy as np
 import trimesh
 
 from topo_drake.errors import GeometryError, InputError, ParameterError
-from topo_drake.objects.primitives import difference, segment_capsule, torus, union
+from topo_drake.objects.primitives import torus
+from topo_drake.objects.shapes import mug
 
 MANIFEST = "manifest.json"
 
@@ -84,27 +85,19 @@ def make_mug(
     thickness; the handle bar's radius ``handle_bar`` and the free opening between handle
     and body (``handle_free_height`` x ``handle_free_depth``). Genus 1.
     """
-    body = trimesh.creation.cylinder(radius=radius, height=height, sections=64)
-    body.apply_translation([0, 0, height / 2])
-    cavity_h = height - bottom + 0.01  # cut through the top
-    cavity = trimesh.creation.cylinder(radius=radius - wall, height=cavity_h, sections=64)
-    cavity.apply_translation([0, 0, bottom + cavity_h / 2])
-    shell = difference(body, cavity)
-    rb, ra = handle_bar, 0.9 * handle_bar  # arms thinner than the bar: their ends lie inside it
-    zc = 0.5 * height
-    z_lo = zc - 0.5 * handle_free_height - ra
-    z_hi = zc + 0.5 * handle_free_height + ra
-    x_bar = radius + handle_free_depth + rb
-    x_root = radius - wall + ra + 0.001  # arm ends inside the wall, clear of the cavity
-    count = (12, 12)
-    parts = [
-        segment_capsule([x_root, 0, z_lo], [x_bar, 0, z_lo], ra, count),
-        segment_capsule([x_root, 0, z_hi], [x_bar, 0, z_hi], ra, count),
-        segment_capsule([x_bar, 0, z_lo], [x_bar, 0, z_hi], rb, count),
-    ]
-    mug = union([shell] + parts)
-    mug.apply_transform(trimesh.transformations.rotation_matrix(yaw, [0, 0, 1]))
-    return mug
+    out = mug(
+        radius,
+        height,
+        wall,
+        bottom,
+        handle_bar,
+        handle_free_height,
+        handle_free_depth,
+        sections=64,
+        capsule_count=(12, 12),
+    )
+    out.apply_transform(trimesh.transformations.rotation_matrix(yaw, [0, 0, 1]))
+    return out
 
 
 def _torus_params(rng: np.random.Generator) -> dict:

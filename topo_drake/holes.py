@@ -68,7 +68,7 @@ def _double_torus() -> list[np.ndarray]:
 def _cup(scale: float = 1.0) -> list[np.ndarray]:
     c = shapes.CUP
     x = c["radius"] + 0.5 * c["handle_free_depth"]  # the opening's middle, in the plane y = 0
-    z = 0.5 * c["height"] + 0.003
+    z = 0.5 * c["height"] + shapes.CUP_HANDLE_LIFT
     return [scale * _rectangle([x, -0.2, z], [x, 0.2, z], [0.0, 0.0, 0.3])]
 
 

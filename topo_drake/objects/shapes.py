@@ -54,6 +54,8 @@ CUP = dict(
     handle_free_height=0.07,
     handle_free_depth=0.055,
 )
+#: height (m, at scale 1) of the cup handle's opening centre above half the cup's height
+CUP_HANDLE_LIFT = 0.003
 
 
 def make_torus() -> trimesh.Trimesh:
@@ -87,28 +89,48 @@ def make_cup(scale: float = 1.0) -> trimesh.Trimesh:
 
 @functools.lru_cache(maxsize=1)
 def _cup_unit() -> trimesh.Trimesh:
-    """The scale-1 cup (cached; callers copy): a cylinder minus its cavity, plus three capsules."""
-    c = CUP
-    R, H = c["radius"], c["height"]
-    body = trimesh.creation.cylinder(radius=R, height=H, sections=96)
-    body.apply_translation([0, 0, H / 2])
-    ri = R - c["wall"]
-    cavity_h = H - c["bottom"] + 0.01  # cut through the top
-    cavity = trimesh.creation.cylinder(radius=ri, height=cavity_h, sections=96)
-    cavity.apply_translation([0, 0, c["bottom"] + cavity_h / 2])
-    shell = difference(body, cavity)
+    """The scale-1 cup (cached; callers copy)."""
+    return mug(**CUP, handle_lift=CUP_HANDLE_LIFT)
 
-    rb = c["handle_bar"]  # radius of the vertical bar
+
+def mug(
+    radius: float,
+    height: float,
+    wall: float,
+    bottom: float,
+    handle_bar: float,
+    handle_free_height: float,
+    handle_free_depth: float,
+    *,
+    handle_lift: float = 0.0,
+    sections: int = 96,
+    capsule_count=(16, 16),
+) -> trimesh.Trimesh:
+    """A mug standing on z = 0, base centred at the origin, its D handle on +x (genus 1): a
+    cylinder minus its cavity, plus three capsules (the built-in cup and the mugs family).
+
+    All lengths in metres: body ``radius`` and ``height``, ``wall`` and ``bottom`` thickness;
+    the handle bar's radius ``handle_bar`` and the free opening between handle and body
+    (``handle_free_height`` x ``handle_free_depth``), centred ``handle_lift`` above half the
+    height. ``sections``: of the cylinders; ``capsule_count``: trimesh's capsule resolution.
+    """
+    body = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    body.apply_translation([0, 0, height / 2])
+    cavity_h = height - bottom + 0.01  # cut through the top
+    cavity = trimesh.creation.cylinder(radius=radius - wall, height=cavity_h, sections=sections)
+    cavity.apply_translation([0, 0, bottom + cavity_h / 2])
+    shell = difference(body, cavity)
+    rb = handle_bar  # radius of the vertical bar
     ra = 0.9 * rb  # radius of the two arms: their end spheres lie strictly inside the bar's
-    zc = 0.5 * H + 0.003
-    z_lo = zc - 0.5 * c["handle_free_height"] - ra  # centre lines of the two arms
-    z_hi = zc + 0.5 * c["handle_free_height"] + ra
-    x_bar = R + c["handle_free_depth"] + rb  # centre line of the vertical bar
-    x_root = R - c["wall"] + ra + 0.001  # arm ends inside the wall, clear of the cavity
+    zc = 0.5 * height + handle_lift
+    z_lo = zc - 0.5 * handle_free_height - ra  # centre lines of the two arms
+    z_hi = zc + 0.5 * handle_free_height + ra
+    x_bar = radius + handle_free_depth + rb  # centre line of the vertical bar
+    x_root = radius - wall + ra + 0.001  # arm ends inside the wall, clear of the cavity
     parts = [
-        segment_capsule([x_root, 0, z_lo], [x_bar, 0, z_lo], ra),
-        segment_capsule([x_root, 0, z_hi], [x_bar, 0, z_hi], ra),
-        segment_capsule([x_bar, 0, z_lo], [x_bar, 0, z_hi], rb),
+        segment_capsule([x_root, 0, z_lo], [x_bar, 0, z_lo], ra, capsule_count),
+        segment_capsule([x_root, 0, z_hi], [x_bar, 0, z_hi], ra, capsule_count),
+        segment_capsule([x_bar, 0, z_lo], [x_bar, 0, z_hi], rb, capsule_count),
     ]
     return union([shell] + parts)
 

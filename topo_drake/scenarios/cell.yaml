@@ -50,8 +50,10 @@ scenario:
     contact_model: point
   cameras:
   # RgbdSensors looking at the object area from the far side and both flanks (the first is
-  # the default single view; --views 2 or 3 fuses the next ones).
-  - name: camera_far
+  # the default single view; --views 2 or 3 fuses the next ones). The flank cameras are the
+  # first one (the anchor &camera, merged with <<) but for their names and poses.
+  - &camera
+    name: camera_far
     width: 640
     height: 480
     focal: !FovDegrees {y: 45.0}
@@ -64,29 +66,13 @@ scenario:
     X_PB:
       translation: [1.15, 0.0, 0.55]
       rotation: !Rpy {deg: [-132.27, 0.0, 90.0]}
-  - name: camera_right
-    width: 640
-    height: 480
-    focal: !FovDegrees {y: 45.0}
-    z_near: 0.05
-    z_far: 3.0
-    depth: true
-    rgb: false
-    renderer_name: vtk
-    renderer_class: !RenderEngineVtkParams {}
+  - <<: *camera
+    name: camera_right
     X_PB:
       translation: [0.65, -0.55, 0.55]
       rotation: !Rpy {deg: [-132.16, 0.0, 5.19]}
-  - name: camera_left
-    width: 640
-    height: 480
-    focal: !FovDegrees {y: 45.0}
-    z_near: 0.05
-    z_far: 3.0
-    depth: true
-    rgb: false
-    renderer_name: vtk
-    renderer_class: !RenderEngineVtkParams {}
+  - <<: *camera
+    name: camera_left
     X_PB:
       translation: [0.65, 0.55, 0.55]
       rotation: !Rpy {deg: [-132.16, 0.0, 174.81]}

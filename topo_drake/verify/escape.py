@@ -187,7 +187,9 @@ def hand_shapes_at(scene, pose, u) -> list:
     return [(inspector.GetShape(gid).Clone(), qo.GetPoseInWorld(gid)) for gid in scene.geometry_link]
 
 
-def _hand_radius_about(shapes, c) -> float:
+def bounding_radius(shapes, centre) -> float:
+    """Largest distance (m) from ``centre`` (3,) of any point of the primitives ``shapes``
+    [(shape, X_WG)] (each bounded by its circumsphere about its origin)."""
     from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 
     best = 0.0
@@ -202,7 +204,7 @@ def _hand_radius_about(shapes, c) -> float:
             r = shape.radius()
         else:
             raise ParameterError(f"hand primitive {type(shape).__name__} has no bounding radius")
-        best = max(best, float(np.linalg.norm(X.translation() - c)) + r)
+        best = max(best, float(np.linalg.norm(X.translation() - np.asarray(centre))) + r)
     return best
 
 
@@ -301,7 +303,7 @@ def search_escape(
 
     if not checker.valid(c, q0):
         return result(False, "start in collision")
-    r_goal = max(GOAL_DISTANCE, _hand_radius_about(hand_shapes, c) + checker.radius + 0.01) + 0.001
+    r_goal = max(GOAL_DISTANCE, bounding_radius(hand_shapes, c) + checker.radius + 0.01) + 0.001
     configure_ompl_output(False)
     _seed(seed)
     space = ob.SE3StateSpace()

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from topo_drake.verify.escape import bounding_radius
 from topo_drake.verify.settings import GRAVITY, PhysicsSettings, finger_targets
 
 FIRM_DISTANCE = 0.02  # m
@@ -158,13 +159,10 @@ def run_hold(
     plant.SetVelocities(ctx, np.zeros(plant.num_velocities()))
     X_PB = X_WP.inverse() @ RigidTransform(hold.mass.com)
     plant.SetFreeBodyPose(ctx, hold.object_body, X_PB)
-    target = finger_targets(hand, u, s)
-    desired = np.zeros(2 * len(target))
-    desired[: len(target)] = _actuator_order(hold, target)
-    plant.get_desired_state_input_port(hold.hand_instance).FixValue(ctx, desired)
+    hold.set_targets(finger_targets(hand, u, s))
     port = plant.get_applied_spatial_force_input_port()
     centre = np.asarray(hand.palm_centre_P, dtype=np.float64)
-    R_hand = hand_bounding_radius if hand_bounding_radius is not None else bounding_radius(hold, centre)
+    R_hand = hand_bounding_radius if hand_bounding_radius is not None else hand_radius(hold, centre)
     limit = R_hand + hold.object_radius
     p0 = X_PB.translation().copy()
     force = ExternallyAppliedSpatialForce()
@@ -215,40 +213,11 @@ def run_hold(
     )
 
 
-def _actuator_order(hold, target_joints: np.ndarray) -> np.ndarray:
-    """Joint set-points (hand.joint_names order) -> the desired-state order (actuator order)."""
-    plant, hand = hold.plant, hold.hand
-    from pydrake.multibody.tree import JointActuatorIndex
-
-    by_joint = {hand.joint_names[i]: target_joints[i] for i in range(len(target_joints))}
-    out = []
-    for i in range(plant.num_actuators()):
-        a = plant.get_joint_actuator(JointActuatorIndex(i))
-        if a.model_instance() == hold.hand_instance:
-            out.append(by_joint[a.joint().name()])
-    return np.array(out)
-
-
-def bounding_radius(hold, centre) -> float:
+def hand_radius(hold, centre) -> float:
     """Largest distance (m) of the hand's collision geometry from ``centre`` (3,) in the hand
     frame at the plant context's configuration (each primitive bounded by its circumsphere)."""
-    from pydrake.geometry import Box, Capsule, Cylinder, Sphere
-
-    plant, ctx = hold.plant, hold.plant_context
-    qo = plant.get_geometry_query_input_port().Eval(ctx)
+    qo = hold.plant.get_geometry_query_input_port().Eval(hold.plant_context)
     inspector = qo.inspector()
-    best = 0.0
-    for gid in hold.hand_geometry:
-        shape = inspector.GetShape(gid)
-        if isinstance(shape, Box):
-            r = 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
-        elif isinstance(shape, Cylinder):
-            r = math.hypot(shape.radius(), 0.5 * shape.length())
-        elif isinstance(shape, Capsule):
-            r = shape.radius() + 0.5 * shape.length()
-        elif isinstance(shape, Sphere):
-            r = shape.radius()
-        else:
-            r = 0.0
-        best = max(best, float(np.linalg.norm(qo.GetPoseInWorld(gid).translation() - centre)) + r)
-    return best
+    return bounding_radius(
+        [(inspector.GetShape(g), qo.GetPoseInWorld(g)) for g in hold.hand_geometry], centre
+    )

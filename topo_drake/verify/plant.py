@@ -1,9 +1,19 @@
 """The hand welded in place and the object as a free body on a discrete (SAP) MultibodyPlant.
 
 `build_hold_plant` parses the scenario's hand, welds its palm to the world at the identity
-(so the world frame IS the hand frame P), PD-controls every finger joint with Drake's
-implicit PD actuators, and adds the object as a free body whose collision geometry is its
-convex pieces (centre of mass at the body origin). Gravity is switched off in the plant:
+(so the world frame IS the hand frame P), PD-holds every finger joint and adds the object as
+a free body whose collision geometry is its convex pieces (centre of mass at the body origin).
+
+The PD law is split where each half is cheapest for SAP: the D term is the joints' damping
+(``kd``), which SAP integrates implicitly at no extra cost; the P term, kp (q_target - q)
+from a ``MatrixGain`` on the plant's state and an ``Adder`` holding kp q_target, clipped to
+the actuator's effort limit by a ``Saturation``, enters the plant's actuation input --
+explicit, evaluated at the start of each step. Drake's own PD actuators would make the same
+law one SAP constraint per joint, which on the Barrett hand costs 2.5 times the step of the
+rest of the plant. The explicit spring is stable at these gains: the stiffest finger mode
+(largest eigenvalue of M^-1 Kp) has omega dt <= 1.05 at 1 ms over the
+Barrett's joint range (0.2 for the WSG), against the limit of 2 of the explicit spring.
+Gravity is switched off in the plant:
 the hold test applies gravity and shaking as a force m a on the object (see ``hold``).
 The scene is built once and reused: friction is changed in the context, not the model.
 """
@@ -25,6 +35,9 @@ class HoldScene:
     """The built diagram and the handles the hold test needs.
 
     diagram, context, plant, plant_context, scene_graph, simulator; object_body; hand_instance;
+    controller: the P term's adder (input 0: kp times the set-points, in the order of
+    ``actuated_joints``, the hand's joint names in actuation-input order), controller_context;
+    kp (nj,) the joints' stiffness in that order;
     joint_q (nj,) plant position indices of the hand's joints (hand.joint_names order);
     hand_geometry, object_geometry: proximity geometry ids; mass: MassProperties;
     object_radius (m): largest distance of a mesh vertex from the centre of mass;
@@ -46,8 +59,18 @@ class HoldScene:
     mass: MassProperties
     object_radius: float
     settings: PhysicsSettings
+    controller: object = None
+    controller_context: object = None
+    actuated_joints: tuple = ()
+    kp: np.ndarray = None
     meshcat: object = None
     visualizer: object = None
+
+    def set_targets(self, targets) -> None:
+        """The finger joints' set-points (nj,) (rad or m, ``hand.joint_names`` order)."""
+        by_joint = dict(zip(self.hand.joint_names, np.asarray(targets, dtype=np.float64)))
+        q = np.array([by_joint[n] for n in self.actuated_joints])
+        self.controller.get_input_port(0).FixValue(self.controller_context, self.kp * q)
 
     def set_friction(self, friction: float) -> None:
         """Coulomb friction (static = dynamic) of every hand and object geometry, in the context."""
@@ -86,13 +109,10 @@ def build_hold_plant(
         ProcessModelDirectives,
     )
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-    from pydrake.multibody.tree import (
-        PdControllerGains,
-        RotationalInertia,
-        SpatialInertia,
-    )
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Adder, MatrixGain, Saturation
 
     from topo_drake.hands import get_hand
     from topo_drake.packages import configure_package_map
@@ -102,8 +122,13 @@ def build_hold_plant(
     sc = load_scenario(scenario)
     hand = get_hand(sc.hand)
     builder = DiagramBuilder()
+    # unsampled output ports: the hold test reads poses from the context, nothing needs the
+    # plant's outputs stored in its state each step (8 % of a step's cost)
     config = MultibodyPlantConfig(
-        time_step=s.time_step, discrete_contact_approximation=s.approximation, contact_model="point"
+        time_step=s.time_step,
+        discrete_contact_approximation=s.approximation,
+        contact_model="point",
+        use_sampled_output_ports=False,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = Parser(plant, scene_graph)
@@ -145,14 +170,18 @@ def build_hold_plant(
     for name in hand.joint_names:
         joint = plant.GetJointByName(name, hand_instance)
         joint.set_position_limits([-np.inf], [np.inf])
-    # every hand joint PD-held (the joint's actuator, effort-limited by the model)
+    # every hand joint PD-held: D as the joint's damping (implicit), P below (explicit)
     for name in hand.joint_names:
-        joint = plant.GetJointByName(name, hand_instance)
-        actuator = _actuator_of(plant, joint)
-        if joint.type_name() == "prismatic":
-            actuator.set_controller_gains(PdControllerGains(p=s.kp_prismatic, d=s.kd_prismatic))
-        else:
-            actuator.set_controller_gains(PdControllerGains(p=s.kp, d=s.kd))
+        _actuator_of(plant, plant.GetJointByName(name, hand_instance))
+    actuated = _actuated_joints(plant, hand_instance)
+    extra = sorted({j.name() for j in actuated} - set(hand.joint_names))
+    if extra:
+        from topo_drake.errors import InputError
+
+        raise InputError(f"the hand model actuates joints the hand does not name: {', '.join(extra)}")
+    for joint in actuated:
+        prismatic = joint.type_name() == "prismatic"
+        joint.set_default_damping(s.kd_prismatic if prismatic else s.kd)
     plant.Finalize()
 
     hand_geometry = []
@@ -174,12 +203,22 @@ def build_hold_plant(
             meshcat,
             MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32),
         )
+    # P term, stateless: tau = clip(kp q_target - kp q, -effort limit, +effort limit); the
+    # set-point input (kp q_target, actuation order) is fixed per test (``set_targets``)
+    kp = np.array([s.kp_prismatic if j.type_name() == "prismatic" else s.kp for j in actuated])
+    select_q = plant.MakeStateSelectorMatrix([j.index() for j in actuated])[: len(actuated)]
+    stiffness = builder.AddNamedSystem("finger_stiffness", MatrixGain(-kp[:, None] * select_q))
+    controller = builder.AddNamedSystem("finger_set_points", Adder(2, len(actuated)))
+    limit = np.array([_actuator_of(plant, j).effort_limit() for j in actuated])
+    saturation = builder.AddNamedSystem("effort_limits", Saturation(-limit, limit))
+    builder.Connect(plant.get_state_output_port(), stiffness.get_input_port())
+    builder.Connect(stiffness.get_output_port(), controller.get_input_port(1))
+    builder.Connect(controller.get_output_port(), saturation.get_input_port())
+    builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(hand_instance))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant.get_actuation_input_port(hand_instance).FixValue(
-        plant_context, np.zeros(plant.num_actuated_dofs(hand_instance))
-    )
+    controller_context = controller.GetMyMutableContextFromRoot(context)
     simulator = Simulator(diagram, context)
     joint_q = np.array([plant.GetJointByName(n, hand_instance).position_start() for n in hand.joint_names])
     v, _ = mesh_arrays(object_mesh)
@@ -200,6 +239,10 @@ def build_hold_plant(
         mass,
         radius,
         s,
+        controller,
+        controller_context,
+        tuple(j.name() for j in actuated),
+        kp,
         meshcat,
         visualizer,
     )
@@ -208,6 +251,18 @@ def build_hold_plant(
 def _inertia_args(mass: MassProperties):
     I = mass.inertia
     return I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]
+
+
+def _actuated_joints(plant, hand_instance) -> list:
+    """The hand's actuated joints in the order of its actuation input (actuator index)."""
+    from pydrake.multibody.tree import JointActuatorIndex
+
+    out = []
+    for i in range(plant.num_actuators()):
+        a = plant.get_joint_actuator(JointActuatorIndex(i))
+        if a.model_instance() == hand_instance:
+            out.append(a.joint())
+    return out
 
 
 def _actuator_of(plant, joint):

@@ -21,6 +21,7 @@ from topo_drake.verify.escape import (
 )
 from topo_drake.verify.hold import run_hold
 from topo_drake.verify.settings import PhysicsSettings
+from topo_drake.workers import run_in_workers
 
 
 @dataclass(frozen=True)
@@ -153,31 +154,13 @@ def verify_hypotheses(
     options = options or VerifyOptions()
     items = list(enumerate(hypotheses))
     out: list = [None] * len(items)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(items), unit="grasp", desc="verify", leave=False)
     n = max(1, min(int(workers), len(items)))
     init = (object_mesh, decomposition, scenario, options)
     try:
-        if n == 1:
-            init_worker(*init)
-            results = map(_run, items)
-            for i, v in results:
-                out[i] = v
-                if bar:
-                    bar.update()
-        else:
-            import multiprocessing as mp
-
-            with mp.get_context("fork").Pool(n, initializer=init_worker, initargs=init) as pool:
-                for i, v in pool.imap_unordered(_run, items, chunksize=1):
-                    out[i] = v
-                    if bar:
-                        bar.update()
+        for i, v in run_in_workers(
+            _run, items, init_worker, init, n, ("verify", "grasp") if progress else None
+        ):
+            out[i] = v
     finally:
-        if bar:
-            bar.close()
         _WORKER.clear()
     return out

@@ -1,29 +1,38 @@
-"""Benchmark of the verification (issue 14): escape search, hold test, grasp cup --verify.
+"""Benchmark of the verification: escape search, hold test, ``grasp cup --verify``.
 
 Targets: an escape search that finds its way out takes a median of at most 1 s; the hold
 test, 8.5 s of simulated time, at most 5 s of wall time per hypothesis on one core;
 ``topo-drake grasp cup --verify`` at most 60 s on 2 cores.
 
-Cases (``topo_drake.verify.cases``): escapes of the ring from the open hand (seeds 0..R-1),
-the hold test of the ring threaded on the closed hand (friction 0.05, the full 8.5 s
-protocol: it holds, so nothing stops it early). References measured in the same run: one
-Drake collision check of the escape (the search's unit of work) and 8.5 s of the same SAP
-plant with the object out of reach (the simulation without contact).
+Cases:
+- constructed (``topo_drake.verify.cases``): escapes of the ring from the open hand (seeds
+  0..R-1); the hold test of the ring threaded on the closed hand (friction 0.05, the full
+  8.5 s protocol: it holds, so nothing stops it early). References measured in the same run:
+  one Drake collision check of the escape (the search's unit of work) and 8.5 s of the same
+  SAP plant with the object out of reach (the simulation without contact).
+- the cup: ``topo-drake grasp cup --verify`` end to end on ``--workers`` processes, then its
+  hypotheses' own figures from the written grasps.json: the escape time of those that
+  escaped, the hold tests' times (friction 0.5 and 0.05) and whether the 60 s target can be
+  met at all: the caged hypotheses search for the whole budget, so their escape CPU time alone,
+  spread over the workers, is a lower bound on the run's wall time.
 
-Wall and CPU seconds are both printed: on a machine shared with other jobs the wall time
-grows while the CPU time of this process does not.
+Wall and CPU seconds are both printed, with the machine's load average: on a machine shared
+with other jobs the wall time grows while the CPU time of this process does not.
 
-Usage: python benchmarks/verify.py [--repeats 5] [--skip-cup] [--workers 2]
+Usage: python benchmarks/verify.py [--repeats 5] [--hold-repeats 3] [--skip-cup] [--workers 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -34,14 +43,15 @@ def timed(fn):
     return out, time.perf_counter() - t0, time.process_time() - c0
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--hold-repeats", type=int, default=3)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--skip-cup", action="store_true")
-    args = ap.parse_args()
+def load() -> str:
+    return "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
 
+
+def median(xs) -> float:
+    return statistics.median(xs) if xs else float("nan")
+
+
+def constructed(args) -> None:
     from pydrake.math import RigidTransform
 
     from topo_drake.scene import HandScene
@@ -55,7 +65,7 @@ def main() -> None:
     shapes = hand_shapes_at(scene, RigidTransform(), OPEN)
     c = mesh.center_mass
 
-    # escape that finds its way out
+    print(f"[{load()}]")
     walls, cpus, checks = [], [], []
     for seed in range(args.repeats):
         res = search_escape(shapes, pieces, c, budget=10.0, seed=seed)
@@ -66,64 +76,95 @@ def main() -> None:
     checker = EscapeChecker(shapes, pieces, c)
     q0 = np.array([1.0, 0.0, 0.0, 0.0])
     poses = [c + 0.02 * np.random.default_rng(k).normal(size=3) for k in range(300)]
-    _, w, _ = timed(lambda: [checker.valid(p, q0) for p in poses])
-    check_ms = 1e3 * w / len(poses)
+    _, _, cpu = timed(lambda: [checker.valid(p, q0) for p in poses])
+    check_ms = 1e3 * cpu / len(poses)
     print(
         f"escape, ring from the open hand (RRTConnect, {args.repeats} seeds): median "
-        f"{statistics.median(walls):.3f} s wall, {statistics.median(cpus):.3f} s CPU, "
-        f"{statistics.median(checks):.0f} collision checks (target <= 1 s)"
+        f"{median(walls):.3f} s wall, {median(cpus):.3f} s CPU, "
+        f"{median(checks):.0f} collision checks (target <= 1 s)"
     )
     print(
-        f"  reference: one collision check near the hand {check_ms:.3f} ms; "
-        f"search = {statistics.median(walls) / (check_ms / 1e3):.0f} checks' time"
+        f"  reference: one collision check near the hand {check_ms:.3f} ms CPU; "
+        f"search = {median(cpus) / (check_ms / 1e3):.0f} checks' time"
     )
 
-    # hold test, 8.5 s simulated
     hold = build_hold_plant(mesh, pieces)
     walls, cpus = [], []
     for _ in range(args.hold_repeats):
-        res, w, cpu = timed(lambda: run_hold(hold, RigidTransform(), CLOSED, 0.05))
+        res = run_hold(hold, RigidTransform(), CLOSED, 0.05)
         assert res.held and abs(res.simulated - 8.5) < 1e-6
-        walls.append(w)
-        cpus.append(cpu)
+        walls.append(res.seconds)
+        cpus.append(res.cpu_seconds)
     far = RigidTransform([0.0, 0.0, -2.0])  # the hand 2 m below the ring: no contact
-    ref, w_ref, c_ref = timed(lambda: run_hold(hold, far, CLOSED, 0.05, hand_bounding_radius=1e3))
+    ref = run_hold(hold, far, CLOSED, 0.05, hand_bounding_radius=1e3)
     print(
         f"hold test, ring on the closed hand, 8.5 s simulated ({args.hold_repeats} runs): median "
-        f"{statistics.median(walls):.2f} s wall, {statistics.median(cpus):.2f} s CPU (target <= 5 s)"
+        f"{median(walls):.2f} s wall, {median(cpus):.2f} s CPU (target <= 5 s)"
     )
     print(
-        f"  reference: the same 8.5 s without contact {w_ref:.2f} s wall, {c_ref:.2f} s CPU; "
-        f"ratio {statistics.median(cpus) / c_ref:.2f}x (CPU)"
+        f"  reference: the same 8.5 s without contact {ref.seconds:.2f} s wall, "
+        f"{ref.cpu_seconds:.2f} s CPU; ratio {median(cpus) / ref.cpu_seconds:.2f}x (CPU)"
+    )
+    print(f"[{load()}]")
+
+
+def cup(args) -> None:
+    with tempfile.TemporaryDirectory() as out:
+        base = [sys.executable, "-m", "topo_drake.cli", "-q", "grasp", "cup", "--no-figures"]
+        base += ["--workers", str(args.workers), "--out", out]
+        print(f"[{load()}]")
+        t0 = time.perf_counter()
+        before = os.times()
+        subprocess.run(base + ["--verify"], check=True)
+        after = os.times()
+        wall = time.perf_counter() - t0
+        cpu = (after.children_user + after.children_system) - (before.children_user + before.children_system)
+        data = json.loads((Path(out) / "grasps.json").read_text())
+        print(f"[{load()}]")
+        t0 = time.perf_counter()
+        subprocess.run(base, check=True)
+        plain = time.perf_counter() - t0
+    hyps = [h for h in data["hypotheses"] if h.get("verification")]
+    esc = [h["verification"]["escape"] for h in hyps]
+    out_cpu = [e["cpu_seconds"] for e in esc if e["found"]]
+    caged_cpu = [e["cpu_seconds"] for e in esc if not e["found"]]
+    holds = [h["verification"][k] for h in hyps for k in ("hold", "cage_hold")]
+    full = [x for x in holds if abs(x["simulated"] - 8.5) < 1e-6]
+    print(
+        f"topo-drake grasp cup --verify, {args.workers} workers: {wall:.1f} s wall, {cpu:.0f} s CPU "
+        f"(target <= 60 s); reference: grasp cup without --verify {plain:.1f} s wall"
+    )
+    print(
+        f"  {len(hyps)} hypotheses: {len(out_cpu)} escaped, median {median(out_cpu):.3f} s CPU "
+        f"(target <= 1 s); {len(caged_cpu)} no escape found, each searching its "
+        f"{data.get('verify_options', {}).get('escape_budget', 10.0):g} s budget"
+    )
+    print(
+        f"  hold tests: {len(holds)}, median {median([x['seconds'] for x in holds]):.2f} s wall, "
+        f"{median([x.get('cpu_seconds', float('nan')) for x in holds]):.2f} s CPU; the {len(full)} that "
+        f"ran the full 8.5 s: median {median([x['seconds'] for x in full]):.2f} s wall, "
+        f"{median([x.get('cpu_seconds', float('nan')) for x in full]):.2f} s CPU (target <= 5 s)"
+    )
+    bound = sum(caged_cpu) / args.workers
+    print(
+        f"  lower bound on the wall time from the caged searches alone: {sum(caged_cpu):.0f} s CPU / "
+        f"{args.workers} workers = {bound:.0f} s"
+        + (" > 60 s: the target cannot be met" if bound > 60 else "")
     )
 
-    if args.skip_cup:
-        return
-    with tempfile.TemporaryDirectory() as out:
-        cmd = [
-            sys.executable,
-            "-m",
-            "topo_drake.cli",
-            "-q",
-            "grasp",
-            "cup",
-            "--verify",
-            "--no-figures",
-            "--workers",
-            str(args.workers),
-            "--out",
-            out,
-        ]
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True)
-        wall = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        subprocess.run(cmd[:-6] + ["--no-figures", "--workers", str(args.workers), "--out", out], check=True)
-        plain = time.perf_counter() - t0
-    print(
-        f"topo-drake grasp cup --verify, {args.workers} workers: {wall:.1f} s (target <= 60 s); "
-        f"reference: grasp cup without --verify {plain:.1f} s"
-    )
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--hold-repeats", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--skip-cup", action="store_true")
+    ap.add_argument("--only-cup", action="store_true")
+    args = ap.parse_args()
+    if not args.only_cup:
+        constructed(args)
+    if not args.skip_cup:
+        cup(args)
 
 
 if __name__ == "__main__":

@@ -89,7 +89,8 @@ def default_protocol(R_WP=None, seed: int = 0) -> list[Phase]:
 @dataclass
 class HoldResult:
     """held, firm, max_displacement (m), friction; also the phase where the object left
-    (or ""), the final displacement (m), simulated and wall seconds."""
+    (or ""), the final displacement (m), simulated, wall and CPU seconds (this process's CPU
+    time, which other jobs on a busy machine do not inflate as they do the wall time)."""
 
     held: bool
     firm: bool
@@ -99,6 +100,7 @@ class HoldResult:
     final_displacement: float = float("nan")
     simulated: float = 0.0
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     trace: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -111,6 +113,7 @@ class HoldResult:
             "final_displacement": self.final_displacement,
             "simulated": self.simulated,
             "seconds": self.seconds,
+            "cpu_seconds": self.cpu_seconds,
         }
 
 
@@ -144,7 +147,7 @@ def run_hold(
 
     from topo_drake.poses import as_pose
 
-    t_wall = time.perf_counter()
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
     s: PhysicsSettings = hold.settings
     X_WP = as_pose(X_WP)
     if protocol is None:
@@ -209,6 +212,7 @@ def run_hold(
         final_displacement=final,
         simulated=t,
         seconds=time.perf_counter() - t_wall,
+        cpu_seconds=time.process_time() - t_cpu,
         trace=samples,
     )
 

@@ -4,18 +4,19 @@
 (so the world frame IS the hand frame P), PD-holds every finger joint and adds the object as
 a free body whose collision geometry is its convex pieces (centre of mass at the body origin).
 
-The PD law is split where each half is cheapest for SAP: the D term is the joints' damping
-(``kd``), which SAP integrates implicitly at no extra cost; the P term, kp (q_target - q)
-from a ``MatrixGain`` on the plant's state and an ``Adder`` holding kp q_target, clipped to
-the actuator's effort limit by a ``Saturation``, enters the plant's actuation input --
-explicit, evaluated at the start of each step. Drake's own PD actuators would make the same
-law one SAP constraint per joint, which on the Barrett hand costs 2.5 times the step of the
-rest of the plant. The explicit spring is stable at these gains: the stiffest finger mode
-(largest eigenvalue of M^-1 Kp) has omega dt <= 1.05 at 1 ms over the
-Barrett's joint range (0.2 for the WSG), against the limit of 2 of the explicit spring.
-Gravity is switched off in the plant:
-the hold test applies gravity and shaking as a force m a on the object (see ``hold``).
-The scene is built once and reused: friction is changed in the context, not the model.
+The PD law is the one Drake's PD actuators give in SAP, implicit in the positions:
+tau = kp (q_target - q_n - dt v_n+1) - kd v_n+1 = kp (q_target - q_n) - (kd + dt kp) v_n+1,
+with q_n the step's start, v_n+1 its end and dt the time step. Here it is split where each
+term is cheapest for SAP: the velocity term is the joints' damping ``kd + dt kp``, which SAP
+integrates implicitly at no extra cost; the position term kp (q_target - q_n), from a
+``MatrixGain`` on the plant's state and an ``Adder`` holding kp q_target, clipped to the
+actuator's effort limit by a ``Saturation``, enters the plant's actuation input. (Drake's PD
+actuators clip the whole torque; this clips the position term.) The actuators' PD gains would
+make the law one SAP constraint per joint, which on the Barrett hand costs 2.5 times the
+step of the rest of the plant (0.24 against 0.09 ms).
+
+Gravity is switched off in the plant: the hold test applies gravity and shaking as a force
+m a on the object (see ``hold``). The scene is built once and reused: friction is changed in the context, not the model.
 """
 
 from __future__ import annotations
@@ -170,7 +171,7 @@ def build_hold_plant(
     for name in hand.joint_names:
         joint = plant.GetJointByName(name, hand_instance)
         joint.set_position_limits([-np.inf], [np.inf])
-    # every hand joint PD-held: D as the joint's damping (implicit), P below (explicit)
+    # every hand joint PD-held: the velocity term as the joint's damping, the position term below
     for name in hand.joint_names:
         _actuator_of(plant, plant.GetJointByName(name, hand_instance))
     actuated = _actuated_joints(plant, hand_instance)
@@ -181,7 +182,8 @@ def build_hold_plant(
         raise InputError(f"the hand model actuates joints the hand does not name: {', '.join(extra)}")
     for joint in actuated:
         prismatic = joint.type_name() == "prismatic"
-        joint.set_default_damping(s.kd_prismatic if prismatic else s.kd)
+        kp, kd = (s.kp_prismatic, s.kd_prismatic) if prismatic else (s.kp, s.kd)
+        joint.set_default_damping(kd + s.time_step * kp)
     plant.Finalize()
 
     hand_geometry = []

@@ -102,6 +102,30 @@ def test_squeeze_presses_towards_closed_in_each_hands_units():
     np.testing.assert_allclose(barrett.squeezed(barrett.u_upper, 0.3, 0.005), barrett.u_upper)
 
 
+@pytest.mark.parametrize("reach", [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+def test_loops_are_oriented_so_the_gripper_starts_on_the_arms_side(reach):
+    """A circle in the x-z plane (normal +-y): for the WSG (start axis V2 = T x V1, the
+    loop's normal) the loop runs the way that puts V2 along the reach, whichever way it came;
+    the Barrett starts along V1 (towards the centre, the same both ways): its loop is kept."""
+    from topo_drake.cell.grasps import orient_loops
+    from topo_drake.hands import get_hand
+    from topo_drake.topology.basis import Loop
+    from topo_drake.topology.frames import segment_frames
+    from topo_drake.topology.loops import LoopsResult
+
+    a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.stack([0.03 * np.cos(a), np.zeros_like(a), 0.03 * np.sin(a)], axis=1) + [0.6, 0.0, 0.1]
+    for vertices in (ring, ring[::-1].copy()):
+        loop = Loop(vertices=vertices, indices=np.arange(24), length=0.19)
+        loops = LoopsResult(
+            n_points=24, epsilon=0.01, epsilon_mode="fixed", betti=(1, 1, 0), loops=[loop], seconds={}
+        )
+        wsg = orient_loops(loops, get_hand("wsg"), reach).loops[0]
+        assert np.all(segment_frames(wsg.vertices).V2 @ np.asarray(reach) > 0.99)
+        kept = orient_loops(loops, get_hand("barrett"), reach).loops[0]
+        assert np.array_equal(kept.vertices, vertices)
+
+
 def test_scenario_errors_are_one_line(tmp_path):
     with pytest.raises(InputError, match="unknown cell scenario 'nope'"):
         load_cell_scenario("nope")

@@ -26,6 +26,7 @@ from topo_drake.cell.grasps import (
     approach_blocked,
     load_object_mesh,
     open_preshape,
+    orient_loops,
     pregrasp_pose,
     slab_mesh,
     table_slab,
@@ -152,6 +153,7 @@ def pick(
         )
     bar.stage("loops")
     loops = find_loops(points, seed=seed, hand_min_diameter=hand.min_loop_diameter)
+    loops = orient_loops(loops, hand, points.mean(axis=0) - shoulder)
     t = lap("loops", t)
     bar.stage("hypotheses")
     surface = loops.complex.boundary_surface()

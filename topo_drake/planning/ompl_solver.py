@@ -93,13 +93,14 @@ def start_query(seed: int) -> None:
     _seed_ompl(seed)  # before any OMPL object that owns a generator
 
 
-def _state_arrays(state) -> tuple[np.ndarray, np.ndarray]:
+def state_arrays(state) -> tuple[np.ndarray, np.ndarray]:
     """(x (3,), quat wxyz (4,)) of an OMPL SE(3) state."""
     r = state.rotation()
     return (np.array([state.getX(), state.getY(), state.getZ()]), np.array([r.w, r.x, r.y, r.z]))
 
 
-def _set_state(state, x, quat) -> None:
+def set_state(state, x, quat) -> None:
+    """Set an OMPL SE(3) state to the position x (3,) and quaternion quat (wxyz) (4,)."""
     state.setXYZ(float(x[0]), float(x[1]), float(x[2]))
     r = state.rotation()
     r.w, r.x, r.y, r.z = (float(c) for c in quat)
@@ -121,7 +122,7 @@ def _motion_validator_class():
                 self.checker = checker
 
             def checkMotion(self, s1, s2):  # noqa: N802 - OMPL API
-                return self.checker.motion_free(*_state_arrays(s1), *_state_arrays(s2))
+                return self.checker.motion_free(*state_arrays(s1), *state_arrays(s2))
 
         _MOTION_VALIDATOR_CLASS = ClearanceMotionValidator
     return _MOTION_VALIDATOR_CLASS
@@ -164,19 +165,19 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
     space.setBounds(rb)
     space.setSubspaceWeight(1, 2.0 * checker.radius)  # SO(3) distance is the half angle
     si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(lambda s: checker.valid(*_state_arrays(s)))
+    si.setStateValidityChecker(lambda s: checker.valid(*state_arrays(s)))
     validator = _motion_validator_class()(si, checker)
     si.setMotionValidator(validator)
     si.setup()
     pdef = ob.ProblemDefinition(si)
     for x, q in starts:
         s = space.allocState()
-        _set_state(s, x, q)
+        set_state(s, x, q)
         pdef.addStartState(s)
     goal_set = ob.GoalStates(si)
     for x, q in goals:
         g = space.allocState()
-        _set_state(g, x, q)
+        set_state(g, x, q)
         goal_set.addState(g)
     pdef.setGoal(goal_set)
     if planner == "rrtstar":  # stop at the first path within 1.5x the straight distance
@@ -203,6 +204,6 @@ def solve(checker, starts, goals, planner: str, deadline: float, query_limit: in
     simplifier = og.PathSimplifier(si)
     simplifier.reduceVertices(path)
     simplifier.collapseCloseVertices(path)
-    out = [_state_arrays(path.getState(k)) for k in range(path.getStateCount())]
+    out = [state_arrays(path.getState(k)) for k in range(path.getStateCount())]
     algo.clear()
     return out

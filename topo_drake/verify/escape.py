@@ -222,28 +222,6 @@ def prepare_checker(hand_shapes, pieces, centroid) -> tuple[EscapeChecker, float
     return EscapeChecker(hand_shapes, eroded, centroid), depth, shrink
 
 
-def _seed(seed: int) -> None:
-    import ompl.util as ou
-
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_NONE)
-    try:
-        ou.RNG.setSeed(int(seed) % 2_147_483_646 + 1)
-    finally:
-        ou.setLogLevel(level)
-
-
-def _state(state):
-    r = state.rotation()
-    return np.array([state.getX(), state.getY(), state.getZ()]), np.array([r.w, r.x, r.y, r.z])
-
-
-def _set_state(state, x, quat) -> None:
-    state.setXYZ(float(x[0]), float(x[1]), float(x[2]))
-    r = state.rotation()
-    r.w, r.x, r.y, r.z = (float(c) for c in quat)
-
-
 def check_escape_parameters(planner: str, budget: float) -> None:
     """ParameterError for an unknown planner or a non-positive budget."""
     if planner not in PLANNERS:
@@ -274,7 +252,7 @@ def search_escape(
     import ompl.base as ob
     import ompl.geometric as og
 
-    from topo_drake.planning import configure_ompl_output
+    from topo_drake.planning.ompl_solver import set_state, start_query, state_arrays
 
     check_escape_parameters(planner, budget)
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -304,8 +282,7 @@ def search_escape(
     if not checker.valid(c, q0):
         return result(False, "start in collision")
     r_goal = max(GOAL_DISTANCE, bounding_radius(hand_shapes, c) + checker.radius + 0.01) + 0.001
-    configure_ompl_output(False)
-    _seed(seed)
+    start_query(seed)  # before any OMPL object that owns a generator
     space = ob.SE3StateSpace()
     bounds = ob.RealVectorBounds(3)
     for k in range(3):
@@ -314,19 +291,19 @@ def search_escape(
     space.setBounds(bounds)
     space.setSubspaceWeight(1, 2.0 * checker.radius)  # SO(3) distance is the half angle
     si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(lambda s: checker.valid(*_state(s)))
+    si.setStateValidityChecker(lambda s: checker.valid(*state_arrays(s)))
     si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
     si.setup()
     pdef = ob.ProblemDefinition(si)
     start = space.allocState()
-    _set_state(start, c, q0)
+    set_state(start, c, q0)
     pdef.addStartState(start)
     goals = ob.GoalStates(si)
     rng = np.random.default_rng(seed)
     dirs = rng.normal(size=(_GOAL_STATES, 3))
     for d in dirs / np.linalg.norm(dirs, axis=1, keepdims=True):
         g = space.allocState()
-        _set_state(g, c + r_goal * d, q0)
+        set_state(g, c + r_goal * d, q0)
         goals.addState(g)
     pdef.setGoal(goals)
     if planner == "bitstar":
@@ -345,6 +322,6 @@ def search_escape(
         algo.clear()
         return result(False, "no escape found")
     path = pdef.getSolutionPath()
-    states = [_state(path.getState(k)) for k in range(path.getStateCount())]
+    states = [state_arrays(path.getState(k)) for k in range(path.getStateCount())]
     algo.clear()
     return result(True, "escaped", states)

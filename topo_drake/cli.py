@@ -13,13 +13,17 @@ import argparse
 import logging
 import sys
 
-from topo_drake import __version__
+from topo_drake import __version__, interrupts, status
+from topo_drake.batch.command import add_batch_parser
+from topo_drake.cell.command import add_pick_parser
 from topo_drake.commands.experiment import add_experiment_parser
 from topo_drake.commands.grasp import add_grasp_parser
 from topo_drake.commands.loops import add_loops_parser
 from topo_drake.commands.objects import add_objects_parser
 from topo_drake.commands.options import configure_logging, verbosity_parent
 from topo_drake.errors import TopoDrakeError
+from topo_drake.interrupts import signal_name
+from topo_drake.verify.command import add_verify_parser
 
 EXIT_USAGE = 2
 
@@ -46,24 +50,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_objects_parser(sub, parents)
     add_loops_parser(sub, parents)
     add_grasp_parser(sub, parents)
-    from topo_drake.verify.command import add_verify_parser
-
     add_verify_parser(sub, parents=parents)
     add_experiment_parser(sub, parents=parents)
 
-    from topo_drake.cell.command import add_pick_parser
-
     add_pick_parser(sub, parents=parents)
-
-    from topo_drake.batch.command import add_batch_parser
 
     add_batch_parser(sub, parents=parents)
     return parser
 
 
 def _interrupted(signum: int) -> None:
-    from topo_drake.interrupts import signal_name
-
     print(f"topo-drake: interrupted ({signal_name(signum)}); no output written", file=sys.stderr)
 
 
@@ -75,8 +71,6 @@ def main(argv: list[str] | None = None) -> int:
     import threading
     import warnings
 
-    from topo_drake import interrupts
-
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(args.verbose, args.quiet)
@@ -85,8 +79,6 @@ def main(argv: list[str] | None = None) -> int:
     warnings.simplefilter("default")
     if threading.current_thread() is threading.main_thread():
         interrupts.install()
-    from topo_drake import status
-
     status.enable(None if args.quiet else lambda text: print(text, flush=True))
     try:
         code = int(args.func(args) or 0)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from topo_drake import status
 from topo_drake.errors import GeometryError, ParameterError
 
 
@@ -145,8 +146,6 @@ def convex_decomposition(mesh, params: dict | None = None, cache: bool = True) -
         except (OSError, KeyError, ValueError):
             pass  # unreadable cache entry: recompute and overwrite
     from vhacdx import compute_vhacd
-
-    from topo_drake import status
 
     status.say(f"convex decomposition of the object (V-HACD, {len(f)} faces; once, then cached)")
     t0 = time.perf_counter()

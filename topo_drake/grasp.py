@@ -28,11 +28,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from topo_drake.approaches import APPROACHES, approach_start
+from topo_drake.collision import convex_decomposition
 from topo_drake.constants import MAX_SEGMENT_LENGTH, REPORT_DISTANCE
 from topo_drake.control import CONTROLLERS
 from topo_drake.errors import NoLoopsError, ParameterError
 from topo_drake.hands import get_hand
 from topo_drake.hypotheses import GraspHypothesis, GraspResult, linking_scores
+from topo_drake.topology import find_loops, segment_frames
 from topo_drake.workers import default_workers, run_in_workers
 
 log = logging.getLogger(__name__)
@@ -64,13 +66,13 @@ def grasp_segment(
     system, loop_vertices, k: int, i: int, target, surface, approach: str, stop_rule=None, seed: int = 0
 ) -> GraspHypothesis:
     """Procedure 1's body for segment i of loop k: start, approach, control, auto-grasp, score."""
-    from topo_drake.autograsp import auto_grasp
-    from topo_drake.planning import initial_configuration
-    from topo_drake.poses import pose_to_list
+    from topo_drake.autograsp import auto_grasp  # loads pydrake
+    from topo_drake.planning import initial_configuration  # loads pydrake
+    from topo_drake.poses import pose_to_list  # loads pydrake
 
     t0 = time.perf_counter()
     if system.hand.centre_on_bar:
-        from topo_drake.planning.straight_line import bar_centred
+        from topo_drake.planning.straight_line import bar_centred  # loads pydrake
 
         target = bar_centred(target, surface)
     q0, w0 = initial_configuration(system, target)
@@ -131,8 +133,8 @@ def _init_worker(
     scenario=None,
     verify=None,
 ):
-    from topo_drake.control.diagram import GraspDiagram
-    from topo_drake.planning import configure_ompl_output
+    from topo_drake.control.diagram import GraspDiagram  # loads pydrake
+    from topo_drake.planning import configure_ompl_output  # loads pydrake
 
     configure_ompl_output(verbose)
     _WORKER["system"] = GraspDiagram(
@@ -151,7 +153,7 @@ def _init_worker(
     _WORKER["stop_rule"] = stop_rule
     _WORKER["meshcat"] = meshcat
     if verify is not None:  # the verifier's plant, built once per worker, next to the grasp diagram
-        from topo_drake.verify.verifier import init_worker
+        from topo_drake.verify.verifier import init_worker  # only with verify
 
         init_worker(object_mesh, decomposition, scenario, verify)
         _WORKER["verify"] = True
@@ -173,7 +175,7 @@ def _run_item(item):
     if _WORKER["meshcat"]:  # show the final grasp (meshcat runs in one process)
         _WORKER["system"].show(hyp)
     if hyp.accepted and _WORKER.get("verify"):
-        from topo_drake.verify.verifier import worker_verify
+        from topo_drake.verify.verifier import worker_verify  # only with verify
 
         hyp.verification = worker_verify(hyp)
     return hyp
@@ -210,10 +212,8 @@ def prepare_segments(
 ) -> SegmentWork:
     """Surfaces, convex pieces and grasp targets of the loops ``chosen`` of ``loops_result``
     (``decomposition``: the collision mesh's convex pieces when the caller has them)."""
-    from topo_drake.collision import convex_decomposition
-    from topo_drake.control.task_map import SegmentTarget
-    from topo_drake.scenario import load_scenario
-    from topo_drake.topology import segment_frames
+    from topo_drake.control.task_map import SegmentTarget  # loads pydrake
+    from topo_drake.scenario import load_scenario  # loads pydrake
 
     t0 = time.perf_counter()
     surface = loops_result.complex.boundary_surface()
@@ -290,8 +290,7 @@ def generate_grasp_hypotheses(
     Raises:
         NoLoopsError: no graspable loop.
     """
-    from topo_drake.scenario import load_scenario, scenario_for
-    from topo_drake.topology import find_loops
+    from topo_drake.scenario import load_scenario, scenario_for  # loads pydrake
 
     scenario = load_scenario(scenario_for(hand, scenario))
     hand = hand if hand is not None else scenario.hand
@@ -369,7 +368,7 @@ def _map(items, init, n_workers: int, progress: bool):
         )
     finally:
         if _WORKER.get("verify"):
-            from topo_drake.verify.verifier import release_worker
+            from topo_drake.verify.verifier import release_worker  # only with verify
 
             release_worker()
         _WORKER.clear()

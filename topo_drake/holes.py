@@ -21,6 +21,7 @@ import numpy as np
 
 from topo_drake import objects
 from topo_drake.errors import GeometryError, InputError, ParameterError
+from topo_drake.invariants import gauss_linking
 from topo_drake.objects import shapes
 
 #: How far (m, at scale 1) the rectangles reach beyond the objects.
@@ -170,8 +171,6 @@ def linking_numbers(loop, curves) -> list[int]:
     """Linking number of the closed polygon ``loop`` (s, 3) with each threading curve, from
     the Gauss linking integral, checked against ``crossing_number`` (GeometryError if they
     disagree or the integral is not within 0.1 of an integer)."""
-    from topo_drake.invariants import gauss_linking
-
     out = []
     for c in curves:
         g = gauss_linking(c, loop, closed_a=True, closed_b=True)

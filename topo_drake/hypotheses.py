@@ -10,6 +10,7 @@ import numpy as np
 
 from topo_drake.constants import GLI_THRESHOLDS
 from topo_drake.errors import GeometryError
+from topo_drake.invariants import gauss_linking_many
 
 
 @dataclass
@@ -91,7 +92,7 @@ class GraspResult:
         out["median_gli"] = float(np.median(g)) if n else float("nan")
         out["seconds"] = self.seconds.get("total", 0.0)
         if any(h.verification for h in self.hypotheses):
-            from topo_drake.verify.summary import verification_summary
+            from topo_drake.verify.summary import verification_summary  # only for verified hypotheses
 
             out.update(verification_summary(self.hypotheses))
         return out
@@ -127,8 +128,6 @@ def linking_scores(curves, loop_vertices, closed: bool = False) -> np.ndarray:
     then evaluated with the curves moved 1 micrometre along +z rather than raising, since
     the grasp itself exists.
     """
-    from topo_drake.invariants import gauss_linking_many
-
     stack = np.stack(curves)
     try:
         g = gauss_linking_many(stack, loop_vertices, closed_a=closed, closed_b=True)

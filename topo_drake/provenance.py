@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from topo_drake import __version__
+from topo_drake.io import DEFAULT_NOISE, DEFAULT_POINTS
 
 DISTRIBUTIONS = {
     "drake": ("drake",),
@@ -73,8 +74,6 @@ def describe_input(source, mesh=None, scale: float = 1.0) -> dict:
 def provenance(args, cloud=None, argv=None, **extra) -> dict:
     """The provenance record of a CLI run (``args`` from the parser, ``cloud`` the PointCloud):
     points and noise as the run used them (for a cloud, points None means all of them)."""
-    from topo_drake.io import DEFAULT_NOISE, DEFAULT_POINTS
-
     argv = list(sys.argv[1:] if argv is None else argv)
     mesh = getattr(cloud, "mesh", None) is not None
     points, noise = getattr(args, "points", None), getattr(args, "noise", None)

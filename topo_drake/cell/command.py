@@ -7,6 +7,9 @@ import sys
 import time
 
 from topo_drake.arguments import positive_int, seed, whole
+from topo_drake.cell.results import STAGES
+from topo_drake.hands import get_hand
+from topo_drake.report import atomic_path, check_writable, format_table, write_json
 
 log = logging.getLogger("topo_drake")
 
@@ -51,8 +54,6 @@ def add_pick_parser(sub, parents) -> None:
 
 def pick_rows(result) -> list[dict]:
     """The summary table: counts, then seconds per stage."""
-    from topo_drake.cell.pick import STAGES
-
     c = result.counts()
     row = {k: c[k] for k in ("hypotheses", "reachable", "planned", "executed", "lifted")}
     for s in STAGES:
@@ -62,8 +63,7 @@ def pick_rows(result) -> list[dict]:
 
 
 def cmd_pick(args) -> int:
-    from topo_drake.cell.pick import pick
-    from topo_drake.report import atomic_path, check_writable, format_table, write_json
+    from topo_drake.cell.pick import pick  # loads pydrake
 
     for path, what in ((args.json, "JSON"), (args.html, "HTML recording")):
         if path:
@@ -77,8 +77,7 @@ def cmd_pick(args) -> int:
 
         meshcat = StartMeshcat()
     t0 = time.perf_counter()
-    from topo_drake.cell.scenario import cell_scenario_for
-    from topo_drake.hands import get_hand
+    from topo_drake.cell.scenario import cell_scenario_for  # loads pydrake
 
     if args.hand is not None:
         get_hand(args.hand)  # an unknown name lists the hands

@@ -20,6 +20,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from topo_drake.cell.station import build_station
+from topo_drake.hands import get_hand
 
 
 @dataclass
@@ -150,8 +151,6 @@ def execute_pick(
     perm: ``hand_permutation`` of the plant (the same directives give the same actuator
     order). progress: optional callable(fraction in [0, 1]) called as simulated time advances.
     """
-    from topo_drake.hands import get_hand
-
     hand = get_hand(hand)
     t0 = time.perf_counter()
     command = PickCommand(plan, hand, perm)

@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 
+from topo_drake.errors import InputError, ParameterError
+
 #: The last metres of the straight final approach are not checked against the seen object:
 #: the hypothesis' palm pose is the auto-grasp's, in contact.
 FREE_END = 0.01
@@ -76,8 +78,7 @@ def load_object_mesh(source: str, scale: float = 1.0):
 
     import trimesh
 
-    from topo_drake import objects
-    from topo_drake.errors import InputError, ParameterError
+    from topo_drake import objects  # loads trimesh
 
     if not (np.isfinite(scale) and scale > 0):
         raise ParameterError(f"--scale must be a positive finite factor, got {scale}")

@@ -26,6 +26,7 @@ from pydrake.multibody.optimization import Toppra
 from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
 from topo_drake.cell.reach import solve_ik
+from topo_drake.planning.ompl_solver import start_query
 
 
 @dataclass
@@ -74,8 +75,6 @@ def plan_joint_path(model, q_start, q_goal, u, settings, seed: int) -> JointPath
     """
     import ompl.base as ob
     import ompl.geometric as og
-
-    from topo_drake.planning.ompl_solver import start_query
 
     t0 = time.perf_counter()
     checker = Clearance(model, u, settings.clearance, settings.resolution)

@@ -21,6 +21,7 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform
 
+from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
 from topo_drake.cell.grasps import (
     FREE_END,
     approach_blocked,
@@ -31,8 +32,20 @@ from topo_drake.cell.grasps import (
     slab_mesh,
     table_slab,
 )
+from topo_drake.cell.motion import Clearance, cartesian_path, plan_joint_path, time_parametrize
+from topo_drake.cell.perception import render_points, segment_object, subsample
+from topo_drake.cell.reach import PlanningModel, solve_ik
 from topo_drake.cell.results import STAGES, Attempt, PickResult
-from topo_drake.errors import TopoDrakeError
+from topo_drake.cell.scenario import load_cell_scenario
+from topo_drake.cell.station import CellPhysics, build_station, place_object
+from topo_drake.collision import ConvexDecomposition, convex_decomposition
+from topo_drake.errors import ParameterError, TopoDrakeError
+from topo_drake.grasp import generate_grasp_hypotheses
+from topo_drake.hands import get_hand
+from topo_drake.planning import configure_ompl_output
+from topo_drake.poses import as_pose, pose_to_list
+from topo_drake.scenario import load_scenario
+from topo_drake.topology import find_loops
 
 #: Where the recording's viewer looks from and at (m, world): the table in front of the iiwa.
 VIEWER_CAMERA = np.array([1.25, -0.95, 0.75])
@@ -95,21 +108,6 @@ def pick(
         UnreachableError: no hypothesis is reachable. NoLoopsError: nothing to grasp.
         ParameterError: bad views/attempts.
     """
-    from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
-    from topo_drake.cell.motion import Clearance, cartesian_path, plan_joint_path, time_parametrize
-    from topo_drake.cell.perception import render_points, segment_object, subsample
-    from topo_drake.cell.reach import PlanningModel, solve_ik
-    from topo_drake.cell.scenario import load_cell_scenario
-    from topo_drake.cell.station import CellPhysics, build_station, place_object
-    from topo_drake.collision import ConvexDecomposition, convex_decomposition
-    from topo_drake.errors import ParameterError
-    from topo_drake.grasp import generate_grasp_hypotheses
-    from topo_drake.hands import get_hand
-    from topo_drake.planning import configure_ompl_output
-    from topo_drake.poses import as_pose, pose_to_list
-    from topo_drake.scenario import load_scenario
-    from topo_drake.topology import find_loops
-
     configure_ompl_output(verbose)
     sc = load_cell_scenario(scenario)
     if not 1 <= int(views) <= len(sc.cameras):

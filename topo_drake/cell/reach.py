@@ -29,6 +29,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from topo_drake.cell.station import add_cell_models
 from topo_drake.hands import get_hand
+from topo_drake.packages import configure_package_map
 
 #: The iiwa body whose origin lies on the axes of joints 1 and 2 (the shoulder).
 SHOULDER = "iiwa_link_2"
@@ -163,8 +164,6 @@ def _arm_plant(scenario):
     positions are the 7 joints."""
     from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
     from pydrake.multibody.plant import MultibodyPlant
-
-    from topo_drake.packages import configure_package_map
 
     robot = scenario.robot
     mine = [

@@ -8,6 +8,11 @@ import sys
 
 from topo_drake.arguments import number, positive_int, seed
 from topo_drake.commands.options import add_grasp_arguments, add_loops_arguments, verbosity_parent
+from topo_drake.experiments import EXPERIMENTS, ExperimentConfig, run_experiment, write_experiment
+from topo_drake.hands import HANDS, get_hand
+from topo_drake.outputs import OutputTransaction
+from topo_drake.provenance import provenance
+from topo_drake.verify.command import add_verify_options, options_from_args
 
 log = logging.getLogger("topo_drake")
 
@@ -17,8 +22,6 @@ def add_experiment_parser(subparsers, parents=None):
 
     parents: argparse parents (the CLI's verbosity options); default: the CLI's own.
     """
-    from topo_drake.experiments import EXPERIMENTS
-
     if parents is None:
         parents = [verbosity_parent(False)]
     p = subparsers.add_parser(
@@ -61,8 +64,6 @@ def add_experiment_parser(subparsers, parents=None):
             action.help = (
                 "hand model, or several comma-separated (barrett,wsg: a row per hand; default barrett)"
             )
-    from topo_drake.verify.command import add_verify_options
-
     add_verify_options(p, flag=True)
     p.set_defaults(func=cmd_experiment)
     return p
@@ -70,12 +71,8 @@ def add_experiment_parser(subparsers, parents=None):
 
 def config_from_args(args):
     """ExperimentConfig from the parsed ``experiment`` options."""
-    from topo_drake.experiments import ExperimentConfig
-
     if getattr(args, "check_exact", False):
         log.warning("note: --check-exact is ignored by the experiments")
-    from topo_drake.hands import HANDS, get_hand
-
     hand = args.hand or HANDS.default
     for name in hand.split(","):  # one hand or several, comma-separated (a row per hand)
         get_hand(name.strip())
@@ -99,18 +96,12 @@ def config_from_args(args):
 
 
 def _verify_options(args):
-    from topo_drake.verify.command import options_from_args
-
     return options_from_args(args) if getattr(args, "verify", False) else None
 
 
 def cmd_experiment(args) -> int:
     """Handler of ``topo-drake experiment``: run, print the tables, write the folders."""
     from pathlib import Path
-
-    from topo_drake.experiments import EXPERIMENTS, run_experiment, write_experiment
-    from topo_drake.outputs import OutputTransaction
-    from topo_drake.provenance import provenance
 
     config = config_from_args(args)
     names = EXPERIMENTS if args.name == "all" else (args.name,)

@@ -6,6 +6,7 @@ import logging
 import sys
 import time
 
+from topo_drake import interrupts, status
 from topo_drake.commands.inputs import find_input_loops, load_input, output_transaction
 from topo_drake.commands.options import (
     add_grasp_arguments,
@@ -15,6 +16,11 @@ from topo_drake.commands.options import (
     say,
 )
 from topo_drake.constants import GLI_PARTIAL, GLI_THRESHOLDS
+from topo_drake.hands import get_hand
+from topo_drake.provenance import provenance
+from topo_drake.report import format_table, save_figure, write_json
+from topo_drake.verify import command as verify_cmd
+from topo_drake.verify.command import add_verify_options
 
 log = logging.getLogger("topo_drake")
 
@@ -32,8 +38,6 @@ def add_grasp_parser(sub, parents) -> None:
     add_input_arguments(p)
     add_loops_arguments(p)
     add_grasp_arguments(p)
-    from topo_drake.verify.command import add_verify_options
-
     add_verify_options(p, flag=True)
     p.add_argument(
         "--scenario",
@@ -87,8 +91,7 @@ def write_grasp_outputs(
 ) -> list:
     """grasps.json (with ``provenance`` when given) and the figures (start poses, final grasps,
     GLI box plot) into out_dir."""
-    from topo_drake import figures as fig
-    from topo_drake.report import save_figure, write_json
+    from topo_drake import figures as fig  # loads pydrake and matplotlib
 
     data = result.to_dict()
     if provenance is not None:
@@ -114,13 +117,8 @@ def cmd_grasp(args) -> int:
 def _grasp(args, tx) -> int:
     from pathlib import Path
 
-    from topo_drake import interrupts
-    from topo_drake.provenance import provenance
-    from topo_drake.report import format_table, write_json
-
     out_dir = Path(args.out) if args.out else Path("results") / "grasp" / Path(str(args.input)).stem
-    from topo_drake.hands import get_hand
-    from topo_drake.scenario import load_scenario, scenario_for
+    from topo_drake.scenario import load_scenario, scenario_for  # loads pydrake
 
     scenario = load_scenario(scenario_for(args.hand, args.scenario))
     hand = get_hand(args.hand if args.hand is not None else scenario.hand)
@@ -133,9 +131,7 @@ def _grasp(args, tx) -> int:
     result_loops = find_input_loops(args, cloud, hand)
     for line in result_loops.summary_lines():
         log.info(line)
-    from topo_drake import status
-    from topo_drake.grasp import generate_grasp_hypotheses
-    from topo_drake.verify import command as verify_cmd
+    from topo_drake.grasp import generate_grasp_hypotheses  # loaded when the command runs (--help stays fast)
 
     status.say(
         f"grasping around {len(result_loops.graspable_loops)} loop(s) with {args.workers or 'all'} worker(s)"
@@ -179,7 +175,7 @@ def _grasp(args, tx) -> int:
         write_json(json_path, data)
         written.append(Path(args.json))
     if args.html:
-        from topo_drake.replay import replay_best_hypothesis
+        from topo_drake.replay import replay_best_hypothesis  # loads pydrake
 
         configure_logging(args.verbose, args.quiet)  # again, now that pydrake's logger exists
 

@@ -3,16 +3,19 @@ transaction that protects what a run reads."""
 
 from __future__ import annotations
 
+from topo_drake import interrupts, memory
+from topo_drake.collision import cache_dir
 from topo_drake.commands.options import say
 from topo_drake.errors import ParameterError
+from topo_drake.hand_limits import reject_wide_loops
+from topo_drake.io import load_points, parse_view
+from topo_drake.outputs import OutputTransaction
 
 
 def load_input(args, hand):
     """Turn INPUT and the input options into a validated PointCloud (downsampled for the
     ``hand``'s smallest loop); print its notes (stdout: standard error carries only the error
     line)."""
-    from topo_drake.io import load_points, parse_view
-
     view = parse_view(args.view) if args.view is not None else None
     min_loop = args.min_diameter if getattr(args, "min_diameter", None) else hand.min_loop_diameter
     cloud = load_points(
@@ -27,8 +30,6 @@ def load_input(args, hand):
     )
     for note in cloud.notes:
         say(args, f"note: {note}")
-    from topo_drake import interrupts
-
     interrupts.check()  # a signal some library swallowed ends the run here
     return cloud
 
@@ -37,13 +38,10 @@ def find_input_loops(args, cloud, hand):
     """Run the topology stage on a loaded cloud with the loops options: loops narrower than
     --min-diameter, else the ``hand``'s ``min_loop_diameter``, or wider than its
     ``max_loop_diameter`` are marked not graspable."""
-    from topo_drake.hand_limits import reject_wide_loops
-    from topo_drake.topology import find_loops
+    from topo_drake.topology import find_loops  # loaded when the command runs (--help stays fast)
 
     if args.min_diameter is not None and not args.min_diameter >= 0:
         raise ParameterError(f"--min-diameter must be >= 0 metres, got {args.min_diameter}")
-    from topo_drake import memory
-
     n = len(cloud.points)
     memory.require(n * memory.TOPOLOGY_BYTES_PER_POINT, f"the loops of {n} points")
     min_diameter = hand.min_loop_diameter if args.min_diameter is None else args.min_diameter
@@ -56,8 +54,6 @@ def find_input_loops(args, cloud, hand):
         hand_min_diameter=min_diameter,
     )
     reject_wide_loops(result.loops, hand.max_loop_diameter)
-    from topo_drake import interrupts
-
     interrupts.check()
     return result
 
@@ -67,9 +63,6 @@ def output_transaction(args):
     and the V-HACD cache."""
     from importlib import resources
     from pathlib import Path
-
-    from topo_drake.collision import cache_dir
-    from topo_drake.outputs import OutputTransaction
 
     path = Path(str(args.input))
     inputs = [path] if path.exists() and (path.suffix or path.parent != Path(".")) else []

@@ -5,8 +5,12 @@ from __future__ import annotations
 import logging
 import time
 
+from topo_drake import interrupts
 from topo_drake.commands.inputs import find_input_loops, load_input, output_transaction
 from topo_drake.commands.options import add_input_arguments, add_loops_arguments, say
+from topo_drake.hands import HANDS, get_hand
+from topo_drake.provenance import provenance
+from topo_drake.report import save_figure, write_json
 
 log = logging.getLogger("topo_drake")
 
@@ -30,10 +34,6 @@ def add_loops_parser(sub, parents) -> None:
 
 
 def cmd_loops(args) -> int:
-    from topo_drake import interrupts
-    from topo_drake.provenance import provenance
-    from topo_drake.report import write_json
-
     with output_transaction(args) as tx:
         staged = {
             key: tx.add_file(path, what)
@@ -45,8 +45,6 @@ def cmd_loops(args) -> int:
             if path
         }
         t0 = time.perf_counter()
-        from topo_drake.hands import HANDS, get_hand
-
         hand = get_hand(args.hand or HANDS.default)
         cloud = load_input(args, hand)
         result = find_input_loops(args, cloud, hand)
@@ -60,8 +58,7 @@ def cmd_loops(args) -> int:
             data["provenance"] = provenance(args, cloud)
             write_json(staged["json"], data)
         if args.plot or args.plot_persistence:
-            from topo_drake.report import save_figure
-            from topo_drake.topology import plot
+            from topo_drake.topology import plot  # loaded when the command runs (--help stays fast)
 
             for key, draw in (("plot", plot.plot_loops), ("persistence", plot.plot_persistence)):
                 if key in staged:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from topo_drake.arguments import positive_int
 from topo_drake.commands.options import say
 from topo_drake.errors import ParameterError
+from topo_drake.report import format_table
 
 
 def add_objects_parser(sub, parents) -> None:
@@ -27,8 +28,7 @@ def add_objects_parser(sub, parents) -> None:
 
 
 def cmd_objects(args) -> int:
-    from topo_drake.objects import describe_objects
-    from topo_drake.report import format_table
+    from topo_drake.objects import describe_objects  # loads trimesh
 
     if args.family is not None:
         return write_family_objects(args)
@@ -53,8 +53,7 @@ def write_family_objects(args) -> int:
     """``objects --family F``: write the meshes and the manifest, print them."""
     from pathlib import Path
 
-    from topo_drake.families import read_manifest, write_family
-    from topo_drake.report import format_table
+    from topo_drake.families import read_manifest, write_family  # loads trimesh
 
     out = Path(args.out) if args.out else Path("results") / "objects" / args.family
     manifest = write_family(args.family, args.count or 10, args.seed or 0, out)

@@ -7,8 +7,11 @@ import argparse
 import logging
 import sys
 
+from topo_drake.approaches import APPROACHES
 from topo_drake.arguments import epsilon, number, positive_int, seed
 from topo_drake.constants import MAX_SEGMENT_LENGTH
+from topo_drake.control import CONTROLLERS
+from topo_drake.hands import HANDS
 
 
 def verbosity_parent(top_level: bool) -> argparse.ArgumentParser:
@@ -76,8 +79,6 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_loops_arguments(p: argparse.ArgumentParser) -> None:
     """The topology options (shared by loops and grasp)."""
-    from topo_drake.hands import HANDS
-
     g = p.add_argument_group("loops")
     g.add_argument(
         "--epsilon",
@@ -112,9 +113,6 @@ def add_loops_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
     """The grasp-pipeline options (shared by grasp and the experiments)."""
-    from topo_drake.approaches import APPROACHES
-    from topo_drake.control import CONTROLLERS
-
     g = p.add_argument_group("grasp")
     g.add_argument(
         "--approach",

@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from topo_drake.approaches import APPROACHES
 from topo_drake.constants import MAX_SEGMENT_LENGTH
 from topo_drake.errors import ParameterError
 
@@ -66,8 +67,6 @@ class ExperimentConfig:
                 f"--segment-length must be a positive length in metres, got {self.segment_length}"
             )
         if self.approaches is not None:
-            from topo_drake.approaches import APPROACHES
-
             self.approaches = tuple(APPROACHES.check(a) for a in self.approaches)
 
     @property
@@ -89,7 +88,7 @@ class ExperimentConfig:
         """The controller's StopRule: the paper's (None, the default) or quick's shorter one."""
         if not self.quick:
             return None
-        from topo_drake.control.diagram import StopRule
+        from topo_drake.control.diagram import StopRule  # loads pydrake
 
         return StopRule(window=QUICK["stop_window"], max_iterations=QUICK["max_iterations"])
 
@@ -105,7 +104,5 @@ class ExperimentConfig:
 
 def available_approaches() -> tuple:
     """The approach modes of this build (``approaches.APPROACHES``)."""
-    from topo_drake.approaches import APPROACHES
-
     paper_first = [a for a in ("straight", "rrt") if a in APPROACHES]
     return tuple(paper_first + [a for a in APPROACHES if a not in paper_first])

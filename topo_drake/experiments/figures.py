@@ -10,12 +10,13 @@ import numpy as np
 
 from topo_drake.constants import GLI_LINKED, GLI_PARTIAL
 from topo_drake.experiments.records import ExperimentResult
+from topo_drake.report import save_figure
 
 
 def plot_start_counts(labels, generated, rejected, paper=None, title: str = "start poses"):
     """Bars of start poses generated and rejected per run (paper Fig. 7 top, Fig. 9 top);
     ``paper`` (same length, None entries allowed) draws the paper's generated counts as dots."""
-    from topo_drake.figures import _new_figure
+    from topo_drake.figures import _new_figure  # loads pydrake and matplotlib
 
     fig = _new_figure((max(4.0, 0.9 * len(labels) + 2.0), 3.2))
     ax = fig.add_subplot(111)
@@ -45,9 +46,10 @@ def slug(text: str) -> str:
 
 def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
     """The experiment's PNGs: per run loops, start poses and grasps; counts; GLI box plots."""
-    from topo_drake import figures as fig
-    from topo_drake.report import save_figure
-    from topo_drake.topology import plot
+    from topo_drake import figures as fig  # loads pydrake and matplotlib
+    from topo_drake.topology import (
+        plot,  # loaded when an experiment runs (the CLI lists the experiments at start)
+    )
 
     written: list[Path] = []
     seen_loops = set()
@@ -127,7 +129,7 @@ def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
         )
     verified = [h for r in exp.runs if r.result is not None and r.verification for h in r.result.hypotheses]
     if verified:  # how well GLI predicts the verdicts, all runs of the experiment pooled
-        from topo_drake.verify.figures import plot_gli_verdicts
+        from topo_drake.verify.figures import plot_gli_verdicts  # only for verified runs
 
         written.append(
             save_figure(

@@ -11,6 +11,7 @@ from topo_drake.experiments.config import QUICK, ExperimentConfig, available_app
 from topo_drake.experiments.records import ExperimentResult
 from topo_drake.experiments.runs import find_cloud_loops, grasp_run
 from topo_drake.experiments.table import grasp_columns
+from topo_drake.io import load_points
 
 #: The paper's numbers (Sec. IV, Fig. 8, 9), quoted beside ours in the report.
 PAPER = {
@@ -27,8 +28,6 @@ OBJECT_NOISE = 0.003  # m
 
 def objects_experiment(config: ExperimentConfig | None = None) -> ExperimentResult:
     """Paper Fig. 8 / 9: five objects at 2100 points, sigma 3 mm, for every approach mode."""
-    from topo_drake.io import load_points
-
     config = config or ExperimentConfig()
     t0 = time.perf_counter()
     names = QUICK["objects"] if config.quick else OBJECTS

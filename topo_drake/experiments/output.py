@@ -7,6 +7,7 @@ from pathlib import Path
 
 from topo_drake.experiments.figures import slug, write_figures
 from topo_drake.experiments.records import ExperimentResult
+from topo_drake.report import atomic_path, ensure_dir, write_csv, write_json
 
 
 def report_markdown(exp: ExperimentResult, command: str = "") -> str:
@@ -29,8 +30,6 @@ def write_experiment(
 ) -> list[Path]:
     """Write ``out_dir/<name>/`` (or ``folder``, a staged one): results.json, table.csv,
     report.md, figures, runs/<label>.json; every JSON file gets ``provenance`` when given."""
-    from topo_drake.report import ensure_dir, write_csv, write_json
-
     d = ensure_dir(Path(folder) if folder is not None else Path(out_dir) / exp.name)
     runs_dir = ensure_dir(d / "runs")
     written = []
@@ -45,8 +44,6 @@ def write_experiment(
     written.append(write_csv(d / "table.csv", exp.rows))
     written.append(write_json(d / "results.json", {**exp.to_dict(), **extra}))
     md = d / "report.md"
-    from topo_drake.report import atomic_path
-
     with atomic_path(md) as tmp:
         tmp.write_text(report_markdown(exp, command))
     written.append(md)

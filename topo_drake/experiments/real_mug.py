@@ -14,6 +14,7 @@ from topo_drake.experiments.config import QUICK, ExperimentConfig
 from topo_drake.experiments.records import ExperimentResult
 from topo_drake.experiments.runs import find_cloud_loops, grasp_run
 from topo_drake.experiments.table import verify_columns
+from topo_drake.io import load_points
 
 #: The paper's numbers (Sec. IV, Fig. 10), quoted beside ours in the report.
 PAPER = {"points": 3213, "scale": 2.5, "loops": 1, "hypotheses": 13, "gli>=1.0": 9}
@@ -39,8 +40,6 @@ def partial_view(
     Returns:
         (PointCloud of the noise-free view, points (M,3) with noise, samples used).
     """
-    from topo_drake.io import load_points
-
     samples = 5 * target_points
     for _ in range(max_rounds):
         cloud = load_points(source, points=samples, noise=0.0, seed=seed, view=camera, scale=scale)

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from topo_drake.constants import GLI_LINKED, GLI_PARTIAL
+from topo_drake.report import format_table
 
 
 @dataclass
@@ -88,8 +89,6 @@ class ExperimentResult:
 
     def table(self) -> str:
         """The table as plain text (markdown-compatible)."""
-        from topo_drake.report import format_table
-
         return format_table(self.rows)
 
     def to_dict(self) -> dict:

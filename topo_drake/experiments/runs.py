@@ -7,6 +7,7 @@ import logging
 import re
 import time
 
+from topo_drake import status
 from topo_drake.errors import NoLoopsError
 from topo_drake.experiments.config import ExperimentConfig
 from topo_drake.experiments.records import RunRecord
@@ -31,7 +32,9 @@ def _loops_summary(loops_result) -> list[dict]:
 def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | None = None):
     """``topology.find_loops`` with the config's loops options: the hand-size filter is the
     config's min_diameter, else ``min_diameter``, else the hand's ``min_loop_diameter``."""
-    from topo_drake.topology import find_loops
+    from topo_drake.topology import (
+        find_loops,  # loaded when an experiment runs (the CLI lists the experiments at start)
+    )
 
     md = config.min_diameter if config.min_diameter is not None else min_diameter
     if md is None:
@@ -52,7 +55,9 @@ def grasp_run(
     A cloud without a graspable loop gives a record with zero start poses and the reason in
     ``note`` (an experiment reports it rather than failing).
     """
-    from topo_drake.grasp import generate_grasp_hypotheses
+    from topo_drake.grasp import (
+        generate_grasp_hypotheses,  # loaded when an experiment runs (the CLI lists the experiments at start)
+    )
 
     rec = RunRecord(
         label=label,
@@ -67,8 +72,6 @@ def grasp_run(
         points=points,
         hand=config.hand,
     )
-    from topo_drake import status
-
     status.say(
         f"{label}: {len(points)} points, {len(loops_result.graspable_loops)} graspable loop(s), "
         f"approach {approach}"

@@ -11,6 +11,7 @@ from topo_drake.experiments.records import ExperimentResult
 from topo_drake.experiments.runs import find_cloud_loops, grasp_run
 from topo_drake.experiments.table import grasp_columns
 from topo_drake.hands import get_hand
+from topo_drake.io import load_points
 
 #: The paper's numbers (Sec. IV, Fig. 6, 7), quoted beside ours in the report.
 PAPER = {
@@ -33,8 +34,6 @@ def scale_sweep(config: ExperimentConfig | None = None) -> ExperimentResult:
     Every loop is tried (hand_min_diameter 0, as the paper did); the table's "inner diam."
     column shows what the hand-size filter (3 cm) would say.
     """
-    from topo_drake.io import load_points
-
     config = config or ExperimentConfig()
     t0 = time.perf_counter()
     scales = QUICK["scales"] if config.quick else SCALES

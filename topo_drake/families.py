@@ -69,33 +69,11 @@ def _mug_params(rng: np.random.Generator) -> dict:
     }
 
 
-def make_mug(
-    radius: float,
-    height: float,
-    wall: float,
-    bottom: float,
-    handle_bar: float,
-    handle_free_height: float,
-    handle_free_depth: float,
-    yaw: float = 0.0,
-) -> trimesh.Trimesh:
-    """A mug standing on z = 0, base centred at the origin, handle turned ``yaw`` rad from +x.
-
-    All lengths in metres: body ``radius`` and ``height``, ``wall`` and ``bottom``
-    thickness; the handle bar's radius ``handle_bar`` and the free opening between handle
-    and body (``handle_free_height`` x ``handle_free_depth``). Genus 1.
-    """
-    out = mug(
-        radius,
-        height,
-        wall,
-        bottom,
-        handle_bar,
-        handle_free_height,
-        handle_free_depth,
-        sections=64,
-        capsule_count=(12, 12),
-    )
+def make_mug(yaw: float = 0.0, **dims: float) -> trimesh.Trimesh:
+    """A mug of ``objects.shapes.mug`` (``dims``: its lengths in metres) at the family's
+    resolution, standing on z = 0, base centred at the origin, handle turned ``yaw`` rad
+    from +x. Genus 1."""
+    out = mug(**dims, sections=64, capsule_count=(12, 12))
     out.apply_transform(trimesh.transformations.rotation_matrix(yaw, [0, 0, 1]))
     return out
 

@@ -9,6 +9,8 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from topo_drake.errors import InputError, ParameterError
+from topo_drake.planning.start import start_axis
+from topo_drake.topology.frames import segment_frames
 
 #: The last metres of the straight final approach are not checked against the seen object:
 #: the hypothesis' palm pose is the auto-grasp's, in contact.
@@ -24,9 +26,6 @@ def orient_loops(loops, hand, reach_W):
     is unaffected. The arm reaches an object from its own side, so a start on the far side
     of the loop (the hand facing back towards the robot) is mostly out of reach."""
     import dataclasses
-
-    from topo_drake.planning.start import start_axis
-    from topo_drake.topology.frames import segment_frames
 
     r = np.asarray(reach_W, float) / np.linalg.norm(reach_W)
 

@@ -47,9 +47,9 @@ def slug(text: str) -> str:
 def write_figures(exp: ExperimentResult, out_dir: Path) -> list[Path]:
     """The experiment's PNGs: per run loops, start poses and grasps; counts; GLI box plots."""
     from topo_drake import figures as fig  # loads pydrake and matplotlib
-    from topo_drake.topology import (
-        plot,  # loaded when an experiment runs (the CLI lists the experiments at start)
-    )
+
+    # loaded when the figures are drawn (the CLI imports this package at start to list them)
+    from topo_drake.topology import plot
 
     written: list[Path] = []
     seen_loops = set()

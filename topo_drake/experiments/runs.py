@@ -32,9 +32,8 @@ def _loops_summary(loops_result) -> list[dict]:
 def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | None = None):
     """``topology.find_loops`` with the config's loops options: the hand-size filter is the
     config's min_diameter, else ``min_diameter``, else the hand's ``min_loop_diameter``."""
-    from topo_drake.topology import (
-        find_loops,  # loaded when an experiment runs (the CLI lists the experiments at start)
-    )
+    # loaded when an experiment runs (the CLI imports this package at start to list them)
+    from topo_drake.topology import find_loops
 
     md = config.min_diameter if config.min_diameter is not None else min_diameter
     if md is None:
@@ -55,9 +54,8 @@ def grasp_run(
     A cloud without a graspable loop gives a record with zero start poses and the reason in
     ``note`` (an experiment reports it rather than failing).
     """
-    from topo_drake.grasp import (
-        generate_grasp_hypotheses,  # loaded when an experiment runs (the CLI lists the experiments at start)
-    )
+    # loaded when an experiment runs (the CLI imports this package at start to list them)
+    from topo_drake.grasp import generate_grasp_hypotheses
 
     rec = RunRecord(
         label=label,

@@ -2,9 +2,10 @@
 
 p = (palm pose X_WP in SE(3), u in R^nu) with the tangent ordering (6 + nu)
 [w_WP (3, world), v_WP (3, palm origin, world), u_dot (nu)] -- Drake's floating-body order.
-``HandCoordinates`` (a base of ``topo_drake.scene.HandScene``) maps p to and from the plant
-positions q (nq,) -- quaternion wxyz and position of the palm, the coupled joint angles --
-and steps p along a tangent (poses convert with ``topo_drake.poses``).
+``HandCoordinates`` (a base of ``topo_drake.kinematics.HandKinematics`` and so of
+``topo_drake.scene.HandScene``) maps p to and from the plant positions q (nq,) --
+quaternion wxyz and position of the palm, the coupled joint angles -- and steps p along a
+tangent (poses convert with ``topo_drake.poses``).
 """
 
 from __future__ import annotations

@@ -21,7 +21,9 @@ Where SceneGraph's geometry poses come from:
 
 Every query works on the scene's own contexts by default, or on a plant context /
 QueryObject passed in (e.g. by a LeafSystem reading q and the SceneGraph query port).
-Signed distances are computed in ``topo_drake.distances``.
+The kinematic queries (control curves, palm centre, their Jacobians) come from the base
+``topo_drake.kinematics.HandKinematics``; signed distances are computed in
+``topo_drake.distances``.
 """
 
 from __future__ import annotations

@@ -6,6 +6,8 @@ import signal
 import sys
 
 from topo_drake.arguments import epsilon, positive_int, positive_number
+from topo_drake.constants import MAX_SEGMENT_LENGTH
+from topo_drake.io import DEFAULT_POINTS
 
 BATCH_DESCRIPTION = (
     "Grasp hypotheses for many objects on Ray, into a Parquet dataset (one row per start pose, "
@@ -68,7 +70,10 @@ def add_batch_parser(sub, parents) -> None:
         help="with --verify: seconds of the escape search per hypothesis (default: the verifier's)",
     )
     g.add_argument(
-        "--points", type=positive_int, default=None, help="surface samples of a mesh (default 2100)"
+        "--points",
+        type=positive_int,
+        default=None,
+        help=f"surface samples of a mesh (default {DEFAULT_POINTS})",
     )
     g.add_argument("--noise", type=float, default=None, help="Gaussian noise sigma in metres")
     g.add_argument(
@@ -95,7 +100,7 @@ def add_batch_parser(sub, parents) -> None:
         type=positive_number,
         default=None,
         metavar="M",
-        help="split loop edges longer than M metres into grasp targets (default 0.015)",
+        help=f"split loop edges longer than M metres into grasp targets (default {MAX_SEGMENT_LENGTH})",
     )
     p.set_defaults(func=cmd_batch)
 

@@ -11,7 +11,9 @@ from topo_drake.approaches import APPROACHES
 from topo_drake.arguments import epsilon, number, positive_int, seed
 from topo_drake.constants import MAX_SEGMENT_LENGTH
 from topo_drake.control import CONTROLLERS
+from topo_drake.downsample import DOWNSAMPLE_ABOVE
 from topo_drake.hands import HANDS
+from topo_drake.io import DEFAULT_NOISE, DEFAULT_POINTS
 
 
 def verbosity_parent(top_level: bool) -> argparse.ArgumentParser:
@@ -49,19 +51,19 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
         "--points",
         type=positive_int,
         default=None,
-        help="surface samples for a mesh (default 2100); for a cloud, keep a random subset of this size",
+        help=f"surface samples for a mesh (default {DEFAULT_POINTS}); for a cloud, keep a random subset of this size",
     )
     g.add_argument(
         "--noise",
         type=number,
         default=None,
-        help="Gaussian noise sigma in metres (default 0.003 for a mesh, 0 for a cloud)",
+        help=f"Gaussian noise sigma in metres (default {DEFAULT_NOISE:g} for a mesh, 0 for a cloud)",
     )
     g.add_argument("--seed", type=seed, default=0, help="seed of every random choice (default 0)")
     g.add_argument(
         "--no-downsample",
         action="store_true",
-        help="keep clouds above 200,000 points whole (default: a voxel grid reduces them)",
+        help=f"keep clouds above {DOWNSAMPLE_ABOVE:,} points whole (default: a voxel grid reduces them)",
     )
     g.add_argument(
         "--view",

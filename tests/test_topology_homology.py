@@ -128,3 +128,35 @@ def test_large_problem_reduction_path_gives_the_same_pairs(monkeypatch):
     P = h1_persistence(DelaunayFiltration(CLOUDS[4]))
     assert np.array_equal(P.births, ref.births) and np.array_equal(P.deaths, ref.deaths)
     assert len(P.births) > 10
+
+
+def _check_annotation(cx):
+    a = annotation(cx)
+    b1 = betti_numbers(cx)[1]
+    assert a.b1 == b1
+    f = cx.filtration
+    assert not np.bitwise_xor.reduce(a.words[f.triangle_edges[cx.triangle_mask]], axis=1).any()
+    assert not a.words[~cx.edge_mask].any()
+    if b1:
+        bits = np.unpackbits(np.bitwise_or.reduce(a.words, axis=0).view(np.uint8), bitorder="little")
+        assert bits[:b1].all() and not bits[b1:].any()
+    return a
+
+
+@pytest.mark.parametrize("large", [False, True])
+def test_annotation_of_many_classes_on_both_reduction_paths(monkeypatch, large):
+    """More than 64 classes (several words per edge) give a valid annotation, with the reduced
+    columns kept as small bit sets, or (large problems) as sets and big bit sets."""
+    import topo_drake.topology.persistence as H
+
+    if large:
+        monkeypatch.setattr(H, "_BITSET_MAX_ROWS", 0)
+        monkeypatch.setattr(H, "_SET_TO_BITS", 2)
+        monkeypatch.setattr(H, "_ANNOTATION_CHUNK", 7)  # several passes of the pivot-row loop
+    f = DelaunayFiltration(np.random.default_rng(7).uniform(-0.05, 0.05, (1500, 3)))
+    bc = betti_curve(f)
+    widest = bc.limits[int(np.argmax(bc.b1))]
+    assert bc.b1.max() > 64
+    for L in [widest, *np.quantile(f.edge_length, [0.1, 0.5, 0.8])]:
+        _check_annotation(f.complex(L))
+    assert _check_annotation(f.complex(widest)).n_words > 1

@@ -1,7 +1,7 @@
 """Topology of point clouds (paper Sec. III-A).
 
-``complex``: the filtered Delaunay complex; ``homology``: Z/2 Betti numbers and the H1
-annotation; ``persistence``: H1 persistence pairs; ``edge_limit``: the automatic edge limit;
+``complex``: the filtered Delaunay complex; ``homology``: Z/2 Betti numbers; ``persistence``:
+H1 persistence pairs and the H1 annotation; ``edge_limit``: the automatic edge limit;
 ``basis``: a shortest H1 basis (the loops); ``frames``: per-segment frames and the hand-size
 filter; ``loops``: the pipeline from points to loops; ``plot``: figures (matplotlib, lazy).
 """
@@ -15,9 +15,9 @@ from topo_drake.topology.frames import (
     min_inner_diameter,
     segment_frames,
 )
-from topo_drake.topology.homology import Annotation, BettiCurve, annotation, betti_curve, betti_numbers
+from topo_drake.topology.homology import BettiCurve, betti_curve, betti_numbers
 from topo_drake.topology.loops import PAPER_EPSILON, LoopsResult, find_loops
-from topo_drake.topology.persistence import Persistence, h1_persistence
+from topo_drake.topology.persistence import Annotation, Persistence, annotation, h1_persistence
 
 __all__ = [
     "Annotation",

@@ -34,7 +34,8 @@ import numpy as np
 
 from topo_drake.errors import ParameterError
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex
-from topo_drake.topology.homology import Annotation, annotation, words_to_int, z2_insert
+from topo_drake.topology.homology import words_to_int, z2_insert
+from topo_drake.topology.persistence import Annotation, annotation
 
 
 # ----------------------------------------------------------------------------- results

@@ -1,4 +1,4 @@
-"""Z/2 homology of filtered Delaunay complexes: spanning forests, Betti numbers, H1 annotation.
+"""Z/2 homology of filtered Delaunay complexes: spanning forests and Betti numbers.
 
 Two spanning forests carry almost all of the work (both are scipy Kruskal MSTs, computed
 once per point cloud for every edge limit at once):
@@ -18,14 +18,8 @@ once per point cloud for every edge limit at once):
 
 Then b1 = b0 + b2 - chi with chi = V - E + F - T, for every L at once.
 
-The H1 annotation at a fixed L (each kept edge gets a vector in (Z/2)^b1 such that the class
-of any 1-cycle is the XOR of its edges' vectors) solves the quotient
-(Z/2)^{positive edges <= L} / span{positive edges of each negative triangle <= L}: each
-relation has at most 3 entries. Rows that occur in one relation only are eliminated by
-vectorized rounds of "peeling" (free-edge collapses); the small remaining core is reduced
-with Python integers as bit sets; back-substitution, round by round in reverse, gives every
-edge's vector as numpy uint64 words. No dense edges x triangles matrix is ever formed.
-H1 persistence of the same filtration: ``topo_drake.topology.persistence``.
+H1 persistence of the same filtration and the H1 annotation of a complex:
+``topo_drake.topology.persistence``.
 """
 
 from __future__ import annotations
@@ -156,30 +150,7 @@ def betti_numbers(cx: FilteredComplex) -> tuple[int, int, int]:
     return int(c.b0[0]), int(c.b1[0]), int(c.b2[0])
 
 
-# ----------------------------------------------------------------------------- annotation
-@dataclass
-class Annotation:
-    """H1 cohomology annotation of a complex: ``words[e]`` is edge e's vector in (Z/2)^b1.
-
-    ``words`` (E_filtration, W) uint64, indexed by the filtration's edge ids (non-kept edges
-    are zero); bit k of the class vector is bit (k % 64) of word k // 64.
-    """
-
-    b1: int
-    words: np.ndarray
-
-    @property
-    def n_words(self) -> int:
-        return self.words.shape[1]
-
-    def of_edges(self, edge_ids) -> np.ndarray:
-        """(W,) class vector of the 1-chain made of ``edge_ids`` (XOR of their vectors)."""
-        ids = np.asarray(edge_ids, dtype=np.int64)
-        if len(ids) == 0:
-            return np.zeros(self.n_words, dtype=np.uint64)
-        return np.bitwise_xor.reduce(self.words[ids], axis=0)
-
-
+# ----------------------------------------------------------------------------- Z/2 bit sets
 def z2_insert(pivots: dict[int, int], x: int) -> bool:
     """Reduce the Z/2 vector ``x`` (a Python int as a bit set) by ``pivots`` {highest bit:
     vector}; add it and return True when it is independent of them."""
@@ -199,117 +170,3 @@ def words_to_int(words: np.ndarray) -> int:
     for k, w in enumerate(words.tolist()):
         out |= int(w) << (64 * k)
     return out
-
-
-def _peel(ent: np.ndarray, n_rows: int, tail_fraction: float = 0.05):
-    """Vectorized free-row elimination of a sparse Z/2 system.
-
-    ``ent`` (C,3): row ids per relation, ``n_rows`` = dummy (absent). Each round pivots every
-    relation that holds a row occurring nowhere else (a free-edge collapse), or that has a
-    single row left (that row's class is then zero and it is removed everywhere). Rounds stop
-    when one pivots less than ``tail_fraction`` of the relations left: the slow tail goes to
-    the bit-set elimination. Returns the rounds [(pivot rows, relation entries)], the indices
-    of the relations left (the core) and the current entries.
-    """
-    dummy = n_rows
-    ent = ent.copy()
-    active = np.arange(len(ent))
-    rounds = []
-    zeroed = np.zeros(n_rows + 1, dtype=bool)
-    while len(active):
-        ea = ent[active]
-        real = ea != dummy
-        cnt = real.sum(axis=1)
-        deg = np.bincount(ea.ravel(), minlength=n_rows + 1)
-        deg[dummy] = 0
-        free = (deg[ea] == 1) & real
-        has_free = free.any(axis=1)
-        single = cnt == 1
-        piv_col = has_free | single
-        sel = np.flatnonzero(piv_col)
-        if len(sel) == 0:
-            break
-        first_free = np.argmax(free[sel], axis=1)
-        first_real = np.argmax(real[sel], axis=1)
-        k = np.where(has_free[sel], first_free, first_real)
-        prow = ea[sel, k]
-        rounds.append((prow, ea[sel]))
-        zero_rows = prow[single[sel] & ~has_free[sel]]
-        keep = np.ones(len(active), dtype=bool)
-        keep[sel] = False
-        keep &= cnt > 0  # an empty relation is redundant
-        active = active[keep]
-        if len(zero_rows):
-            zeroed[zero_rows] = True
-            sub = ent[active]
-            sub[zeroed[sub]] = dummy
-            ent[active] = sub
-        if len(sel) < tail_fraction * (len(active) + len(sel)):
-            break
-    return rounds, active, ent
-
-
-def annotation(cx: FilteredComplex) -> Annotation:
-    """The H1 annotation of ``cx`` (see module docstring); ``b1`` equals betti_numbers(cx)[1]."""
-    f = cx.filtration
-    fo = forests(f)
-    pos = cx.edge_mask & ~fo.primal_tree
-    rows = np.flatnonzero(pos)
-    n_rows = len(rows)
-    row_of = np.full(len(f.edges) + 1, n_rows, dtype=np.int64)  # last slot: -1 / absent
-    row_of[rows] = np.arange(n_rows)
-    neg = cx.triangle_mask & ~fo.dual_tree
-    ent = row_of[f.triangle_edges[neg]]
-
-    rounds, core, ent_now = _peel(ent, n_rows)
-
-    pivoted = np.zeros(n_rows + 1, dtype=bool)
-    for prow, _ in rounds:
-        pivoted[prow] = True
-
-    # core: Gaussian elimination with Python ints as bit sets over the compact core rows
-    # (pivot = highest bit), then back-substitution in increasing pivot order
-    core_rows = np.zeros(0, dtype=np.int64)
-    core_piv: list[tuple[int, int]] = []
-    if len(core):
-        ce = ent_now[core]
-        core_rows = np.unique(ce[ce != n_rows])
-        local = np.searchsorted(core_rows, np.where(ce == n_rows, core_rows[0] if len(core_rows) else 0, ce))
-        local[ce == n_rows] = -1
-        pivots: dict[int, int] = {}
-        for rel in local.tolist():
-            col = 0
-            for r in rel:
-                if r >= 0:
-                    col ^= 1 << r
-            z2_insert(pivots, col)
-        core_piv = sorted(pivots.items())
-        pivoted[core_rows[[t for t, _ in core_piv]]] = True
-
-    free_rows = np.flatnonzero(~pivoted[:n_rows])
-    b1 = len(free_rows)
-    n_words = max(1, (b1 + 63) // 64)
-    ann = np.zeros((n_rows + 1, n_words), dtype=np.uint64)
-    k = np.arange(b1)
-    ann[free_rows, k // 64] = np.left_shift(np.uint64(1), (k % 64).astype(np.uint64))
-    if core_piv:
-        free_bit = {int(r): 1 << i for i, r in enumerate(free_rows.tolist())}
-        val = [free_bit.get(int(r), 0) for r in core_rows.tolist()]  # core-local values
-        for top, col in core_piv:
-            x = 0
-            rest = col ^ (1 << top)
-            while rest:
-                low = rest & -rest
-                x ^= val[low.bit_length() - 1]
-                rest ^= low
-            val[top] = x
-        tops = [t for t, _ in core_piv]
-        mask = (1 << 64) - 1
-        ann[core_rows[tops]] = np.array(
-            [[(val[t] >> (64 * w)) & mask for w in range(n_words)] for t in tops], dtype=np.uint64
-        )
-    for prow, rel in reversed(rounds):
-        ann[prow] = ann[rel[:, 0]] ^ ann[rel[:, 1]] ^ ann[rel[:, 2]]
-    words = np.zeros((len(f.edges), n_words), dtype=np.uint64)
-    words[rows] = ann[:n_rows]
-    return Annotation(b1=b1, words=words)

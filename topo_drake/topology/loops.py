@@ -19,8 +19,8 @@ from topo_drake.topology.basis import Loop, shortest_loops
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, check_max_edge
 from topo_drake.topology.edge_limit import SOLID_ADVICE, ScaleChoice, auto_edge_limit, class_plateaus
 from topo_drake.topology.frames import check_hand_min_diameter, graspable_filter
-from topo_drake.topology.homology import Annotation, annotation, betti_numbers, forests
-from topo_drake.topology.persistence import h1_persistence
+from topo_drake.topology.homology import betti_numbers, forests
+from topo_drake.topology.persistence import Annotation, annotation, h1_persistence
 
 #: The paper's fixed edge limit (m).
 PAPER_EPSILON = 0.04

@@ -1,9 +1,18 @@
-"""H1 persistence pairs of the Delaunay edge-length filtration (Z/2 coefficients).
+"""H1 persistence pairs of the Delaunay edge-length filtration (Z/2 coefficients), and the H1
+annotation of a filtered complex read off the same reduction.
 
 Column reduction of the boundary matrix projected onto the positive edges (the non-tree
 edges of the primal minimum spanning tree, ``topo_drake.topology.homology.forests``): a
 negative triangle's boundary, written in the fundamental-cycle basis, keeps at most 3
 entries. Most columns are apparent pairs; the rest are reduced as sets or bit sets.
+
+Annotation at an edge limit L (each kept edge gets a vector in (Z/2)^b1 such that the class
+of any 1-cycle is the XOR of its edges' vectors): the reduced columns of the triangles <= L
+span the boundaries of the complex at L and have distinct pivots, so the rows (positive
+edges <= L) that are no such pivot are a basis of H1 (each gets one bit), and a pivot row r
+of the reduced column R is homologous to the other rows of R, all older than r: its vector
+is their XOR, filled in by one pass over the pivot rows in increasing order. Tree edges get
+the zero vector (their fundamental cycle is empty). No further elimination is needed.
 """
 
 from __future__ import annotations
@@ -12,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topo_drake.topology.complex import DelaunayFiltration
+from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex
 from topo_drake.topology.homology import forests
 
 
@@ -55,10 +64,12 @@ _BITSET_MAX_ROWS = 1 << 16
 _SET_TO_BITS = 128
 
 
-def _reduce(rest: np.ndarray, ent: np.ndarray, owner: np.ndarray, n_rows: int) -> list[int]:
+def _reduce(rest: np.ndarray, ent: np.ndarray, owner: np.ndarray, n_rows: int) -> tuple[list[int], dict]:
     """Reduce the non-apparent columns ``rest`` (in order) of the projected matrix ``ent``
     (C,3) with ``owner[r]`` = the column holding pivot r (apparent columns prefilled).
-    Returns the pivot row of every column in ``rest`` (-1 if it reduces to zero)."""
+    Returns the pivot row of every column in ``rest`` (-1 if it reduces to zero) and the
+    reduced columns {column: rows} of those with a pivot, each a set of row ids or a Python
+    int whose bit r is row r."""
     owner_l = owner.tolist()
     out = []
     reduced: dict = {}
@@ -83,7 +94,7 @@ def _reduce(rest: np.ndarray, ent: np.ndarray, owner: np.ndarray, n_rows: int) -
                 col ^= other
                 top = -1
             out.append(top)
-        return out
+        return out, reduced
     # large problems: columns start as sets of row ids; the few that grow past
     # _SET_TO_BITS entries (they kill large classes and carry most of the work) switch to
     # Python-int bit sets, whose XOR and pivot (bit_length) cost no Python loop
@@ -127,7 +138,7 @@ def _reduce(rest: np.ndarray, ent: np.ndarray, owner: np.ndarray, n_rows: int) -
                     bits = True
             top = -1
         out.append(top)
-    return out
+    return out, reduced
 
 
 def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
@@ -154,6 +165,7 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
     ent = rank[f.triangle_edges[neg]]
     n_rows, n_cols = len(pos), len(neg)
     col_pivot = np.full(n_cols, -1, dtype=np.int64)
+    reduced: dict = {}
     if n_cols:
         pivot = ent.max(axis=1)
         first = _first_column(ent, n_rows)
@@ -163,7 +175,8 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
         owner[pivot[apparent]] = np.flatnonzero(apparent)
         rest = np.flatnonzero(~apparent)
         if len(rest):
-            col_pivot[rest] = _reduce(rest, ent, owner, n_rows)
+            piv, reduced = _reduce(rest, ent, owner, n_rows)
+            col_pivot[rest] = piv
     paired = col_pivot >= 0
     b = f.edge_length[pos[col_pivot[paired]]]
     d = f.triangle_value[neg[paired]]
@@ -175,4 +188,120 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
         death_triangles=neg[paired][keep],
     )
     filtration._persistence = out
+    filtration._reduction = _Reduction(pos=pos, neg=neg, ent=ent, col_pivot=col_pivot, reduced=reduced)
     return out
+
+
+@dataclass
+class _Reduction:
+    """The reduced projected boundary matrix (cached on the filtration for the annotation):
+    rows ``pos`` (R,) positive edge ids by length, columns ``neg`` (C,) negative triangle ids by
+    value, original entries ``ent`` (C,3) (row ids, -1 = none), ``col_pivot`` (C,) pivot row
+    of each reduced column (-1: zero), ``reduced`` the reduced columns that differ from
+    ``ent`` or were not apparent (see ``_reduce``)."""
+
+    pos: np.ndarray
+    neg: np.ndarray
+    ent: np.ndarray
+    col_pivot: np.ndarray
+    reduced: dict
+
+
+@dataclass
+class Annotation:
+    """H1 cohomology annotation of a complex: ``words[e]`` is edge e's vector in (Z/2)^b1.
+
+    ``words`` (E_filtration, W) uint64, indexed by the filtration's edge ids (non-kept edges
+    are zero); bit k of the class vector is bit (k % 64) of word k // 64.
+    """
+
+    b1: int
+    words: np.ndarray
+
+    @property
+    def n_words(self) -> int:
+        return self.words.shape[1]
+
+    def of_edges(self, edge_ids) -> np.ndarray:
+        """(W,) class vector of the 1-chain made of ``edge_ids`` (XOR of their vectors)."""
+        ids = np.asarray(edge_ids, dtype=np.int64)
+        if len(ids) == 0:
+            return np.zeros(self.n_words, dtype=np.uint64)
+        return np.bitwise_xor.reduce(self.words[ids], axis=0)
+
+
+_BIT_ROWS = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1, bitorder="little").astype(bool)
+
+
+def _column_rows(columns: list) -> list[list[int]]:
+    """Row ids of reduced columns (each a set of rows, or an int whose bit r is row r); the
+    int bit sets are decoded together from their bytes (only the non-zero bytes are expanded)."""
+    out: list = [None] * len(columns)
+    ints = [k for k, c in enumerate(columns) if type(c) is int]
+    for k, c in enumerate(columns):
+        if type(c) is not int:
+            out[k] = list(c)
+    if ints:
+        blobs = [columns[k].to_bytes((columns[k].bit_length() + 7) // 8, "little") for k in ints]
+        sizes = np.fromiter((len(b) for b in blobs), dtype=np.int64, count=len(blobs))
+        start = np.r_[0, np.cumsum(sizes)]
+        raw = np.frombuffer(b"".join(blobs), dtype=np.uint8)
+        at = np.flatnonzero(raw)
+        which = np.searchsorted(start, at, side="right") - 1
+        bi, bit = np.nonzero(_BIT_ROWS[raw[at]])
+        rows = 8 * (at[bi] - start[which[bi]]) + bit
+        cut = np.searchsorted(which[bi], np.arange(len(ints) + 1))
+        rl = rows.tolist()
+        for m, k in enumerate(ints):
+            out[k] = rl[cut[m] : cut[m + 1]]
+    return out
+
+
+#: The pass over the pivot rows converts this many rows at a time to Python lists.
+_ANNOTATION_CHUNK = 1 << 20
+
+
+def annotation(cx: FilteredComplex) -> Annotation:
+    """The H1 annotation of ``cx`` (module docstring); ``b1`` equals betti_numbers(cx)[1]."""
+    f = cx.filtration
+    h1_persistence(f)
+    red: _Reduction = f._reduction
+    lim = cx.max_edge
+    n_e = int(np.searchsorted(f.edge_length[red.pos], lim, side="right"))  # rows <= lim
+    n_c = int(np.searchsorted(f.triangle_value[red.neg], lim, side="right"))  # columns <= lim
+    piv = red.col_pivot[:n_c]
+    cols = np.flatnonzero(piv >= 0)
+    rows = piv[cols]
+    order = np.argsort(rows, kind="stable")
+    rows, cols = rows[order], cols[order]
+    dead = np.zeros(n_e, dtype=bool)
+    dead[rows] = True
+    free = np.flatnonzero(~dead)
+    b1 = len(free)
+    vec = [0] * (n_e + 1)  # the last slot stands for the absent entry -1: always zero
+    for k, r in enumerate(free.tolist()):
+        vec[r] = 1 << k
+    used = [c for c in cols.tolist() if c in red.reduced]
+    reduced = dict(zip(used, _column_rows([red.reduced[c] for c in used])))
+    # a pivot row's own slot is still zero when it is filled in, so it may stay in the XOR
+    for s in range(0, len(rows), _ANNOTATION_CHUNK):
+        sl = slice(s, s + _ANNOTATION_CHUNK)
+        e = red.ent[cols[sl]]
+        for r, c, a, b, d in zip(rows[sl].tolist(), cols[sl].tolist(), *e.T.tolist()):
+            col = reduced.get(c)
+            if col is None:
+                vec[r] = vec[a] ^ vec[b] ^ vec[d]
+            else:
+                x = 0
+                for q in col:
+                    x ^= vec[q]
+                vec[r] = x
+    n_words = max(1, (b1 + 63) // 64)
+    if n_words == 1:
+        vals = np.array(vec[:n_e], dtype=np.uint64).reshape(n_e, 1)
+    else:
+        raw = b"".join(x.to_bytes(8 * n_words, "little") for x in vec[:n_e])
+        vals = np.frombuffer(raw, dtype="<u8").reshape(n_e, n_words).astype(np.uint64)
+    words = np.zeros((len(f.edges), n_words), dtype=np.uint64)
+    words[red.pos[:n_e]] = vals
+    return Annotation(b1=b1, words=words)

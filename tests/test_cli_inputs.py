@@ -227,12 +227,12 @@ def test_option_errors_are_one_prefixed_line(work, args, fragments):
 def test_memory_guard_refuses_no_downsample_before_allocating(work, monkeypatch):
     from topo_drake import memory
 
-    monkeypatch.setattr(memory, "available_bytes", lambda: 2 * 10**9)
+    monkeypatch.setattr(memory, "available_bytes", lambda: 10**9)
     check_refused(
         work,
         ["loops", "torus", "--points", "300000", "--no-downsample"],
-        "--points 300000 with --no-downsample would need about 6.6 GB",
-        "2.0 GB are available",
+        "--points 300000 with --no-downsample would need about 2.0 GB",  # 300,000 x 6.6 kB
+        "1.0 GB are available",
     )
 
 

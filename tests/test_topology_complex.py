@@ -106,3 +106,16 @@ def test_spatially_sorted_qhull_input_gives_the_same_triangulation():
     ref = np.sort(Delaunay(p).simplices, axis=1)
     assert set(map(tuple, f.tetrahedra.tolist())) == set(map(tuple, ref.tolist()))
     assert np.allclose(f.edge_length, np.linalg.norm(p[f.edges[:, 0]] - p[f.edges[:, 1]], axis=1))
+
+
+@pytest.mark.parametrize("bound", [50, 1 << 20, 1 << 62])
+def test_sort_keys_is_a_stable_argsort(bound):
+    """Packed (key, position) sort and its argsort fallback (keys too wide to pack) give the
+    stable order, ties by position."""
+    from topo_drake.topology.complex import sort_keys
+
+    keys = np.random.default_rng(3).integers(0, min(bound, 1 << 40), 20000)
+    keys[::7] = keys[0]  # many ties
+    sk, order = sort_keys(keys, bound)
+    assert np.array_equal(order, np.argsort(keys, kind="stable"))
+    assert np.array_equal(sk, np.sort(keys))

@@ -1,9 +1,10 @@
 """Large clouds: a voxel grid (open3d) reduces clouds above ``DOWNSAMPLE_ABOVE`` points.
 
-The topology stage needs about 13 kB per point (``topo_drake.memory``) and grows faster than
-linearly, while the loops a hand can grasp need far fewer points: a hole of the hand's
-smallest graspable inner diameter d_min is resolved by points a quarter of d_min apart, and
-points closer than the sensor noise sigma add no information. The voxel edge is therefore
+The topology stage needs about 5.4 kB per point (``topo_drake.memory``) and minutes of CPU
+time at 10^6 points, while the loops a hand can grasp need far fewer points: a hole of the
+hand's smallest graspable inner diameter d_min is resolved by points a quarter of d_min
+apart, and points closer than the sensor noise sigma add no information. The voxel edge is
+therefore
 
     spacing = max(2 sigma, d_min / 4)
 

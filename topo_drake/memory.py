@@ -1,11 +1,11 @@
 """Memory guard: refuse work that would need more memory than the machine has, before allocating.
 
 Estimates are per point and were measured with ``benchmarks/large_clouds.py`` (peak resident
-set size over the point count): the topology stage (scipy's Delaunay, the filtration and the
-shortest-loop search) peaked at 21.7 GB for the 10^6-point torus with ``--no-downsample``,
-about 22 kB per point; loading
-(sampling a mesh in chunks, noise, voxel grid) at about 100 bytes per point beyond the
-(N, 3) float64 array itself.
+set size over the point count): the topology stage (scipy's Delaunay, the filtration, the
+persistence and the shortest-loop search) peaked at 5.4 GB for the 10^6-point torus with
+``--no-downsample`` (0.6 GB at 10^5, 2.3 GB at 4 x 10^5: linear in the point count), about
+5.4 kB per point; the guard allows 6.5 kB. Loading (sampling a mesh in chunks, noise, voxel
+grid) takes about 100 bytes per point beyond the (N, 3) float64 array itself.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import os
 
 from topo_drake.errors import ParameterError
 
-TOPOLOGY_BYTES_PER_POINT = 22_000
+TOPOLOGY_BYTES_PER_POINT = 6_500
 LOAD_BYTES_PER_POINT = 24 + 100
 
 

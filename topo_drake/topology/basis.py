@@ -34,7 +34,7 @@ import numpy as np
 
 from topo_drake.errors import ParameterError
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex
-from topo_drake.topology.homology import words_to_int, z2_insert
+from topo_drake.topology.homology import betti_numbers, words_to_int, z2_insert
 from topo_drake.topology.persistence import Annotation, annotation
 
 
@@ -76,7 +76,7 @@ class Loop:
 @dataclass
 class _Graph:
     n: int
-    csr: object
+    csr: object  # (V, V) edge lengths, both directions stored: Dijkstra runs it as directed
     words: np.ndarray  # (E_filtration, W) annotation words
     u: np.ndarray  # kept edges (Ek,)
     v: np.ndarray
@@ -133,7 +133,7 @@ def _candidates(gr: _Graph, roots: np.ndarray, chunk: int = 128, limit: float = 
     preds = {}
     for s in range(0, len(roots), chunk):
         rt = roots[s : s + chunk]
-        dist, pred = dijkstra(gr.csr, directed=False, indices=rt, return_predecessors=True, limit=limit)
+        dist, pred = dijkstra(gr.csr, directed=True, indices=rt, return_predecessors=True, limit=limit)
         P = _tree_path_annotation(gr, pred)
         cw = P[:, gr.u] ^ P[:, gr.v] ^ gr.ew[None, :, :]
         nz = cw[:, :, 0] != 0 if cw.shape[2] == 1 else cw.any(axis=2)
@@ -244,7 +244,7 @@ def _make_loops(cx: FilteredComplex, gr: _Graph, cands, chosen, preds) -> list[L
         r = int(R[i])
         pred = preds.get(r)
         if pred is None:
-            _, pred = dijkstra(gr.csr, directed=False, indices=r, return_predecessors=True)
+            _, pred = dijkstra(gr.csr, directed=True, indices=r, return_predecessors=True)
             preds[r] = pred
         a, b = int(gr.u[E[i]]), int(gr.v[E[i]])
         cyc = np.asarray(_cycle(pred, a, b), dtype=np.int64)
@@ -307,8 +307,10 @@ def shortest_loops(
         rng = np.random.default_rng(seed)
         hot_ids = np.flatnonzero(hot)
         roots = _fps(cx.points, hot_ids, n_roots, rng)
-        _, lab = connected_components(gr.csr, directed=False)
-        missing = np.setdiff1d(np.unique(lab[hot_ids]), lab[roots])
+        missing = []
+        if betti_numbers(cx)[0] > 1:
+            _, lab = connected_components(gr.csr, directed=False)
+            missing = np.setdiff1d(np.unique(lab[hot_ids]), lab[roots])
         if len(missing):
             first = {int(c): int(i) for i, c in zip(hot_ids[::-1], lab[hot_ids][::-1])}
             roots = np.concatenate([roots, [first[int(c)] for c in missing]])

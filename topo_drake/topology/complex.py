@@ -6,7 +6,7 @@ complex at an edge limit ``max_edge`` keeps exactly the simplices whose every ed
 <= ``max_edge`` (the paper removes everything with an edge longer than 4 cm). All vertices
 are always kept. A kept triangle or edge may be a face of no kept tetrahedron.
 
-Everything is vectorized: edges come from one argsort of the integer keys of the six edges
+Everything is vectorized: edges come from one sort of the integer keys of the six edges
 of every tetrahedron, triangles from qhull's neighbour table (a face is listed once,
 by the tetrahedron with the smaller index, or by its only tetrahedron on the hull).
 """
@@ -53,15 +53,17 @@ def check_max_edge(max_edge) -> float:
     return value
 
 
-def _argsort_keys(keys: np.ndarray, bound: int) -> np.ndarray:
-    """Stable argsort of non-negative int64 ``keys`` < ``bound``: for small inputs by 16-bit
-    radix passes (numpy's stable sort of uint16 is a radix sort), else numpy's own."""
-    if len(keys) > 1 << 20 or bound > 1 << 32:
-        return np.argsort(keys, kind="stable")
-    order = np.argsort((keys & 0xFFFF).astype(np.uint16), kind="stable")
-    if bound > 1 << 16:
-        order = order[np.argsort((keys[order] >> 16).astype(np.uint16), kind="stable")]
-    return order
+def sort_keys(keys: np.ndarray, bound: int) -> tuple[np.ndarray, np.ndarray]:
+    """(sorted keys, the permutation that sorts them) of non-negative int64 ``keys`` <
+    ``bound``. When key and position fit in 63 bits together they are packed into one int64
+    and sorted by value (numpy's vectorized sort is several times faster than an argsort);
+    else a stable argsort."""
+    shift = int(len(keys)).bit_length()
+    if int(bound - 1).bit_length() + shift <= 63:
+        packed = np.sort((keys << shift) | np.arange(len(keys), dtype=np.int64))
+        return packed >> shift, packed & ((1 << shift) - 1)
+    order = np.argsort(keys, kind="stable")
+    return keys[order], order
 
 
 def _row_max(values: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -116,8 +118,7 @@ class DelaunayFiltration:
         # edges: unique integer keys of the 6 edges of every tetrahedron
         keys = tets[:, _TET_EDGES[:, 0]] * n + tets[:, _TET_EDGES[:, 1]]
         flat = keys.ravel()
-        order_k = _argsort_keys(flat, n * n)
-        sk = flat[order_k]
+        sk, order_k = sort_keys(flat, n * n)
         new = np.empty(len(sk), dtype=bool)
         new[0] = True
         np.not_equal(sk[1:], sk[:-1], out=new[1:])

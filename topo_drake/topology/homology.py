@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex
+from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, sort_keys
 
 
 # ----------------------------------------------------------------------------- forests
@@ -81,11 +81,14 @@ def forests(filtration: DelaunayFiltration) -> Forests:
     usable = np.ones(len(u), dtype=bool)
     usable[hull[~first]] = False
     # triangles in filtration order: by the rank of their longest edge (the same order as
-    # by value, ties broken by that edge), a radix sort when the ranks fit in 16 bits
+    # by value, ties broken by that edge; stable), a radix sort when the ranks fit in 16 bits
     rank_e = np.empty(len(e), dtype=np.int64)
     rank_e[order_e] = np.arange(len(e))
     key = rank_e[f.triangle_edges].max(axis=1)
-    order_f = np.argsort(key.astype(np.uint16) if len(e) <= 1 << 16 else key, kind="stable")
+    if len(e) <= 1 << 16:
+        order_f = np.argsort(key.astype(np.uint16), kind="stable")
+    else:
+        order_f = sort_keys(key, len(e))[1]
     idx = order_f[::-1][usable[order_f[::-1]]]  # largest value first: a maximum forest
     dual = np.zeros(len(u), dtype=bool)
     sub = _minimum_spanning_forest(t + 1, u[idx], v[idx], np.arange(len(idx)))

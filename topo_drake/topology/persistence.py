@@ -188,7 +188,11 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
         death_triangles=neg[paired][keep],
     )
     filtration._persistence = out
-    filtration._reduction = _Reduction(pos=pos, neg=neg, ent=ent, col_pivot=col_pivot, reduced=reduced)
+    changed = np.zeros(n_cols, dtype=bool)
+    changed[np.fromiter(reduced, dtype=np.int64, count=len(reduced))] = True
+    filtration._reduction = _Reduction(
+        pos=pos, neg=neg, ent=ent, col_pivot=col_pivot, reduced=reduced, changed=changed
+    )
     return out
 
 
@@ -197,14 +201,16 @@ class _Reduction:
     """The reduced projected boundary matrix (cached on the filtration for the annotation):
     rows ``pos`` (R,) positive edge ids by length, columns ``neg`` (C,) negative triangle ids by
     value, original entries ``ent`` (C,3) (row ids, -1 = none), ``col_pivot`` (C,) pivot row
-    of each reduced column (-1: zero), ``reduced`` the reduced columns that differ from
-    ``ent`` or were not apparent (see ``_reduce``)."""
+    of each reduced column (-1: zero), ``reduced`` the reduced columns of the non-apparent
+    columns with a pivot (see ``_reduce``; the others are their ``ent`` rows), ``changed``
+    (C,) marks them."""
 
     pos: np.ndarray
     neg: np.ndarray
     ent: np.ndarray
     col_pivot: np.ndarray
     reduced: dict
+    changed: np.ndarray  # (C,) bool: the column is a key of ``reduced``
 
 
 @dataclass
@@ -281,14 +287,16 @@ def annotation(cx: FilteredComplex) -> Annotation:
     vec = [0] * (n_e + 1)  # the last slot stands for the absent entry -1: always zero
     for k, r in enumerate(free.tolist()):
         vec[r] = 1 << k
-    used = [c for c in cols.tolist() if c in red.reduced]
-    reduced = dict(zip(used, _column_rows([red.reduced[c] for c in used])))
+    # the reduced columns that are not the original ones, as lists of rows, aligned with rows
+    other = np.flatnonzero(red.changed[cols])
+    extra: list = [None] * len(rows)
+    for k, col in zip(other.tolist(), _column_rows([red.reduced[c] for c in cols[other].tolist()])):
+        extra[k] = col
     # a pivot row's own slot is still zero when it is filled in, so it may stay in the XOR
     for s in range(0, len(rows), _ANNOTATION_CHUNK):
         sl = slice(s, s + _ANNOTATION_CHUNK)
-        e = red.ent[cols[sl]]
-        for r, c, a, b, d in zip(rows[sl].tolist(), cols[sl].tolist(), *e.T.tolist()):
-            col = reduced.get(c)
+        e = red.ent[cols[sl]].T.tolist()
+        for r, a, b, d, col in zip(rows[sl].tolist(), e[0], e[1], e[2], extra[sl]):
             if col is None:
                 vec[r] = vec[a] ^ vec[b] ^ vec[d]
             else:

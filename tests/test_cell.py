@@ -126,6 +126,18 @@ def test_loops_are_oriented_so_the_gripper_starts_on_the_arms_side(reach):
         assert np.array_equal(kept.vertices, vertices)
 
 
+def test_approach_preshape_opens_each_hand_as_its_description_says():
+    """Barrett: flexions fully open (0 rad), spread kept; WSG: its 40 mm pre-shape, and a grasp
+    already more open than that keeps its opening."""
+    from topo_drake.cell.grasps import open_preshape
+    from topo_drake.hands import get_hand
+
+    barrett, wsg = get_hand("barrett"), get_hand("wsg")
+    np.testing.assert_allclose(open_preshape(barrett, [0.3, 1.2, 1.1, 0.9]), [0.3, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(open_preshape(wsg, [0.012]), [0.04])
+    np.testing.assert_allclose(open_preshape(wsg, [0.06]), [0.06])
+
+
 def test_scenario_errors_are_one_line(tmp_path):
     with pytest.raises(InputError, match="unknown cell scenario 'nope'"):
         load_cell_scenario("nope")

@@ -110,12 +110,17 @@ def pregrasp_pose(X_grasp: RigidTransform, hand, standoff: float) -> RigidTransf
 
 
 def open_preshape(hand, u_grasp) -> np.ndarray:
-    """The approach pre-shape: the closing coordinates fully open (``Hand.open_limit``; Barrett:
-    the fingers straight along the approach axis, so that the bar the loop runs around can pass
-    between them on a straight approach), the others (Barrett: spread) as in the hypothesis."""
+    """The approach pre-shape (nu,): each closing coordinate opened to ``Hand.approach_open``
+    (default fully open, ``Hand.open_limit``; Barrett: the fingers straight along the
+    approach axis, so that the bar the loop runs around can pass between them on a straight
+    approach), or left where the grasp has it when that is more open; the others (Barrett:
+    spread) as in the hypothesis."""
     u = np.asarray(u_grasp, float).copy()
-    for k in hand.closing_u:
-        u[k] = hand.open_limit(k)
+    for k, sign in zip(hand.closing_u, hand.closing_signs):
+        if hand.approach_open is None:
+            u[k] = hand.open_limit(k)
+        else:  # the more open of the two: smaller for a +1 closing sign, larger for -1
+            u[k] = sign * min(sign * u[k], sign * float(hand.approach_open[k]))
     return u
 
 

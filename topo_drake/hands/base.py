@@ -65,6 +65,11 @@ class Hand:
             model, (3,) position in it (m)) each.
         scenario: the scenario that loads this hand's model when none is given (default: the
             hand's name).
+        approach_open: (nu,) or None: how far the closing coordinates open for a straight
+            approach to a grasp (the robot cell's final approach; a coordinate already more
+            open in the grasp keeps its value); default None, fully open (``open_limit``).
+            Barrett: None, the fingers straight so the bar passes between them; WSG: its
+            40 mm pre-shape (fully open, 110 mm, its fingers meet the cup's body).
         min_loop_diameter: the smallest inner diameter (m) of a loop the hand can close around
             (``topology.find_loops``' hand filter); default 0 (no filter).
         closed_curves: score each control curve as a closed curve (its last vertex joined to its
@@ -119,6 +124,7 @@ class Hand:
     fixed_frames: tuple[tuple[str, str, tuple[float, float, float]], ...] = ()
     scenario: str | None = None
     min_loop_diameter: float = 0.0
+    approach_open: np.ndarray | None = None
     closed_curves: bool = False
     centre_on_bar: bool = False
     start_axis: str = "V1"
@@ -182,6 +188,14 @@ class Hand:
         object.__setattr__(self, "closing_plane_normal_P", n / norm)
         object.__setattr__(self, "closing_signs", signs)
         object.__setattr__(self, "u_units", units)
+        if self.approach_open is not None:
+            a = np.asarray(self.approach_open, dtype=float)
+            if a.shape != (nu,) or not np.all((a >= self.u_lower) & (a <= self.u_upper)):
+                raise ParameterError(
+                    f"hand '{self.name}': approach_open must be ({nu},) within the limits of u, "
+                    f"got {self.approach_open}"
+                )
+            object.__setattr__(self, "approach_open", a)
         object.__setattr__(self, "scenario", self.name if self.scenario is None else str(self.scenario))
 
     def closed_limit(self, k: int) -> float:

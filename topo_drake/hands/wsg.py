@@ -110,6 +110,7 @@ def wsg_hand() -> Hand:
         fixed_frames=FRAMES,
         scenario="wsg",
         min_loop_diameter=MIN_LOOP_DIAMETER,
+        approach_open=np.array([0.04]),
         closed_curves=True,
         centre_on_bar=True,
         start_axis="V2",

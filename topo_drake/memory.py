@@ -2,10 +2,11 @@
 
 Estimates are per point and were measured with ``benchmarks/large_clouds.py`` (peak resident
 set size over the point count): the topology stage (scipy's Delaunay, the filtration, the
-persistence and the shortest-loop search) peaked at 5.4 GB for the 10^6-point torus with
-``--no-downsample`` (0.6 GB at 10^5, 2.3 GB at 4 x 10^5: linear in the point count), about
-5.4 kB per point; the guard allows 6.5 kB. Loading (sampling a mesh in chunks, noise, voxel
-grid) takes about 100 bytes per point beyond the (N, 3) float64 array itself.
+persistence and the shortest-loop search) peaked at 5.4-5.5 GB for the 10^6-point torus, cup
+and double torus with ``--no-downsample`` (torus: 0.6 GB at 10^5, 2.3 GB at 4 x 10^5, linear
+in the point count), about 5.5 kB per point; the guard allows 6.5 kB. Loading (sampling a
+mesh in chunks, noise, voxel grid) takes about 100 bytes per point beyond the (N, 3) float64
+array itself.
 """
 
 from __future__ import annotations

@@ -185,7 +185,7 @@ def main() -> int:
             print(row, flush=True)
     from topo_drake.report import format_table
 
-    print(format_table(rows))
+    print(format_table(rows, floatfmt="{:.4g}"))
     print(f"load: the 1-minute load average at the start of each run, on {os.cpu_count()} cores")
     return 0 if all(r["met"] for r in rows) else 1
 

@@ -52,12 +52,14 @@ def _targets(frames):
     ]
 
 
-def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03):
+def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03, raise_by: float = 0.0):
     """Box vertices (8,3) of the table under the points: their x-y extent plus ``margin``,
-    from the fitted table plane's height down by ``thickness`` (m)."""
+    from ``raise_by`` above the fitted table plane down by ``thickness`` (m). Raised by the
+    arm's minimum distance to the table (plus the controller's penetration tolerance), the
+    slab keeps every hand hypothesis as far from the table as the arm's IK requires."""
     lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
     centre = points.mean(axis=0)
-    top = -(plane[0] * centre[0] + plane[1] * centre[1] + plane[3]) / plane[2]
+    top = -(plane[0] * centre[0] + plane[1] * centre[1] + plane[3]) / plane[2] + raise_by
     return np.array(
         [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (top - thickness, top)]
     )

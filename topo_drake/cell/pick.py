@@ -4,8 +4,9 @@
    station renders depth from the first ``views`` cameras (``perception``).
 2. The loops stage (``topo_drake.topology.find_loops``) runs on the segmented points, and
    the hand-only grasp pipeline (``topo_drake.grasp.generate_grasp_hypotheses``) on the same
-   points, with the table (a slab under the object, top on the fitted table plane) added to
-   the collision geometry of the approach planner and the controller.
+   points, with the table (a slab under the object, its top the arm's minimum distance above
+   the fitted table plane) added to the collision geometry of the approach planner and the
+   controller.
 3. Every hypothesis, best Gauss linking first, gets inverse kinematics to its pre-grasp
    (the grasp pose moved back ``standoff`` along the approach axis, hand open with the
    hypothesis' spread) and its grasp (``reach.solve_ik``); unreachable ones keep the reason.
@@ -39,6 +40,7 @@ from topo_drake.cell.results import STAGES, Attempt, PickResult
 from topo_drake.cell.scenario import load_cell_scenario
 from topo_drake.cell.station import CellPhysics, build_station, place_object
 from topo_drake.collision import ConvexDecomposition, convex_decomposition
+from topo_drake.constants import PENETRATION_TOLERANCE
 from topo_drake.errors import ParameterError, TopoDrakeError
 from topo_drake.grasp import generate_grasp_hypotheses
 from topo_drake.hands import get_hand
@@ -155,7 +157,7 @@ def pick(
     t = lap("loops", t)
     bar.stage("hypotheses")
     surface = loops.complex.boundary_surface()
-    slab = table_slab(points, seen.plane)
+    slab = table_slab(points, seen.plane, raise_by=sc.reach.min_distance + PENETRATION_TOLERANCE)
     seen_pieces = convex_decomposition(surface, vhacd)
     import trimesh
 

@@ -58,6 +58,12 @@ OBJECT = "object"
 
 #: Squeeze (rad) of the closing coordinates past the auto-grasp configuration in the cell.
 SQUEEZE = 0.3
+#: The same for a closing coordinate that is a length (a gripper's opening, m): more than
+#: the opening a gripper's hypotheses keep (the WSG 50's 40 mm pre-shape, which auto-grasp
+#: often leaves open around a bar), so that the fingers close until they press on what is
+#: between them, with the PD force (2000 N/m x the remaining travel) capped by the
+#: actuator's effort limit (80 N for the WSG 50).
+SQUEEZE_LENGTH = 0.05
 
 
 @dataclass
@@ -66,7 +72,8 @@ class CellPhysics:
 
     contact: ``topo_drake.verify.settings.PhysicsSettings`` (time step, SAP point contact
     stiffness and dissipation, friction, the hand's PD gains and squeeze, the object's density
-    rule) with one change: the squeeze is ``SQUEEZE`` rad, not the hold test's 0.05 rad (with
+    rule) with one change: the squeeze is ``SQUEEZE`` rad (``SQUEEZE_LENGTH`` m for a
+    gripper's opening), not the hold test's 0.05 rad (with
     0.05 rad, 1 N m per proximal joint, the 0.42 kg cup slips out of the hand while the arm
     lifts it: seed 0 of ``topo-drake pick cup``; 0.3 rad holds it). iiwa_kp (7,) N m/rad and
     iiwa_kd (7,) N m s/rad of the arm's joint PD (implicit in SAP); object_hulls: V-HACD pieces
@@ -77,7 +84,9 @@ class CellPhysics:
     """
 
     contact: VerifySettings = field(
-        default_factory=lambda: dataclasses.replace(VerifySettings(), squeeze=SQUEEZE)
+        default_factory=lambda: dataclasses.replace(
+            VerifySettings(), squeeze=SQUEEZE, squeeze_length=SQUEEZE_LENGTH
+        )
     )
     iiwa_kp: list[float] = field(
         default_factory=lambda: [2000.0, 2000.0, 1500.0, 1500.0, 800.0, 600.0, 400.0]

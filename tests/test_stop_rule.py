@@ -1,37 +1,127 @@
-"""The stop rule counts control iterations: a Meshcat visualizer (any publish period) adds
-simulator steps but changes no hypothesis; the rule itself on constructed records."""
+"""The stop rules on constructed records (the converged rule stops on a settled signal and
+not on a changing one; the paper's rule at its 200-iteration window), the paper's rule against
+the iterations the pipeline ran before the converged rule existed, and that the rule counts
+control iterations: a Meshcat visualizer (any publish period) adds simulator steps but changes
+no hypothesis."""
 
+import json
+
+import numpy as np
 import pytest
 
 pytest.importorskip("pydrake")
 
-from topo_drake.control.stop_rule import StopMonitor, StopRule  # noqa: E402
+from topo_drake.control.stop_rule import STOP_RULES, StopMonitor, StopRule  # noqa: E402
+from topo_drake.errors import ParameterError  # noqa: E402
 
-RULE = StopRule(window=40, max_iterations=300)
+RULE = StopRule(kind="paper", window=40, max_iterations=300)
 
 
-def test_monitor_converges_after_a_flat_window():
+def _gamma(w, d=0.02, c=0.0, r=0.001):
+    """Task coordinates (w_1..w_l, d, c, r) of a two-curve hand."""
+    return np.r_[np.broadcast_to(w, 2), d, c, r]
+
+
+def _run(rule, records, distance=0.005):
+    """(stop iteration or None, monitor) after feeding ``records`` (gamma per iteration)."""
+    monitor = StopMonitor(rule)
+    for k, gamma in enumerate(records):
+        if monitor.add(gamma, distance, True):
+            return k, monitor
+    return None, monitor
+
+
+def test_the_default_is_the_converged_rule():
+    assert StopRule().kind == STOP_RULES[0] == "converged" and "paper" in STOP_RULES
+    with pytest.raises(ParameterError, match="stop_rule kind must be one of converged, paper"):
+        StopRule(kind="soon").check()
+    with pytest.raises(ParameterError, match="stop_rule settle_window must be a positive"):
+        StopRule(settle_window=0).check()
+
+
+def test_paper_rule_stops_after_a_flat_window():
     """Windings rising by 0.01 turns per iteration for 50 iterations, then flat: the gain over
     the last 40 iterations drops below 0.01 at iteration 50 + 40 = 90 (window end inclusive)."""
-    monitor = StopMonitor(StopRule(window=40, min_gain=0.01, max_iterations=500))
-    stopped = None
-    for k in range(500):
-        w = [min(k, 50) * 0.01] * 2
-        if monitor.add(w, 0.005, True):
-            stopped = k
-            break
+    rule = StopRule(kind="paper", window=40, min_gain=0.01, max_iterations=500)
+    stopped, monitor = _run(rule, [_gamma(min(k, 50) * 0.01) for k in range(500)])
     assert monitor.reason == "converged"
     # at k = 90 the gain over 40 iterations is w[90] - w[50] = 0 < 0.01; at k = 89 it is 0.01
     assert stopped == 90 and monitor.windings.shape == (91, 2)
+
+
+def test_converged_rule_stops_once_the_grasp_has_settled():
+    """A winding rising towards 1.2 turns (time constant 15 iterations), the plane distance
+    falling to 5 mm, the collision term chattering (uniform noise of +-0.3, seeded) about 0.8
+    once in contact: the
+    run stops after every signal has settled, long before the paper's 200-iteration window,
+    and the windings it stops at are within 0.02 turns of their limit."""
+    rule = StopRule(max_iterations=1500)
+    k = np.arange(1500)
+    w = 1.2 - 0.9 * np.exp(-k / 15.0)
+    d = 0.005 + 0.015 * np.exp(-k / 10.0)
+    c = np.where(k > 30, 0.8 + np.random.default_rng(0).uniform(-0.3, 0.3, len(k)), 0.0)
+    stopped, monitor = _run(rule, [_gamma(*x) for x in zip(w, d, c, strict=True)])
+    assert monitor.reason == "converged" and stopped is not None
+    assert 40 <= stopped < 200 and 1.2 - w[stopped] < 0.02
+    # the same windings and distances with the paper's rule run to its full window
+    paper, _ = _run(StopRule(kind="paper"), [_gamma(*x) for x in zip(w, d, c, strict=True)])
+    assert paper >= 200 and stopped < paper
+
+
+@pytest.mark.parametrize("still_changing", ["windings", "plane distance", "collision term"])
+def test_converged_rule_does_not_stop_while_a_signal_changes(still_changing):
+    """Two of the three signals flat, the third still drifting steadily (several times its
+    tolerance over the settle window): the run goes on to the iteration cap."""
+    rule = StopRule(max_iterations=600)
+    k = np.arange(601)
+    w, d, c = np.full(601, 0.9), np.full(601, 0.01), np.full(601, 0.5)
+    if still_changing == "windings":
+        w = 0.3 + 0.003 * k  # 0.045 turns per 15 iterations (half the window): the tolerance is 0.02
+    elif still_changing == "plane distance":
+        d = 0.13 - 2e-4 * k  # 3 mm per 15 iterations: the tolerance is 1 mm
+    else:
+        c = 0.1 * k + 0.3 * (-1.0) ** k  # chatter on a trend of 1.5 per 15 iterations: tolerance 0.5
+    stopped, monitor = _run(rule, [_gamma(*x) for x in zip(w, d, c, strict=True)])
+    # the cap itself is the simulator's end time (GraspDiagram.run): the monitor never stops
+    assert stopped is None and monitor.count == 601 and monitor.reason == "iteration cap"
 
 
 def test_monitor_stuck_and_safe_index():
     monitor = StopMonitor(StopRule(stuck_iterations=3, max_penetration=0.001))
     distances = [0.004, 0.002, -0.0005, -0.003, -0.002]
     oks = [True, True, False, False, False]
-    results = [monitor.add([0.1 * k], d, ok) for k, (d, ok) in enumerate(zip(distances, oks, strict=True))]
+    results = [
+        monitor.add(_gamma(0.1 * k), d, ok) for k, (d, ok) in enumerate(zip(distances, oks, strict=True))
+    ]
     assert results == [False, False, False, False, True] and monitor.reason == "stuck"
     assert monitor.safe_index == 2  # the last record within 1 mm of penetration
+
+
+def test_cli_stop_rule_is_recorded_and_checked(tmp_path):
+    """``--stop-rule paper`` changes only the kind of the scenario's rule (a file's cap of 30
+    iterations stays) and grasps.json records it; an unknown rule is one line, exit 2."""
+    from cli_run import run_main
+
+    from topo_drake.scenario import load_scenario
+
+    scenario = load_scenario("barrett")
+    scenario.stop_rule.max_iterations = 30
+    path = tmp_path / "short.yaml"
+    path.write_text(scenario.to_yaml())
+    out = tmp_path / "out"
+    args = ["grasp", "torus", "--points", "800", "--segment-length", "0.2", "--approach", "straight"]
+    code, _, err = run_main(
+        *args, "--scenario", path, "--stop-rule", "paper", "--workers", "1", "--no-figures", "--out", out
+    )
+    assert code == 0, err
+    data = json.loads((out / "grasps.json").read_text())
+    rule = data["scenario"]["stop_rule"]
+    assert rule["kind"] == "paper" and rule["max_iterations"] == 30 and rule["window"] == 200
+    assert data["hypotheses"] and all(h["iterations"] <= 30 for h in data["hypotheses"])
+    code, stdout, err = run_main("grasp", "torus", "--stop-rule", "soon", "--out", tmp_path / "bad")
+    assert code == 2 and stdout == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith("topo-drake: error: argument --stop-rule: invalid choice: 'soon'")
+    assert not (tmp_path / "bad").exists()
 
 
 @pytest.fixture(scope="module")
@@ -85,3 +175,35 @@ def test_same_hypotheses_with_and_without_meshcat(torus_work):
         # the visualizer did add simulator steps: more steps than control iterations
         steps = shown.simulator.get_num_steps_taken()
         assert steps > want[-1]["iterations"] + 1
+
+
+#: The paper rule's runs on the cup (2100 points, seed 0, straight approach) before the
+#: converged rule existed: (segment, control iterations, stop reason, max GLI).
+CUP_PAPER_RUNS = {
+    "straight": [(0, 347, "converged", 0.28204390547357683), (1, 848, "converged", 1.2085915584596094)],
+    "rrt": [(0, 303, "converged", 0.29780836418206)],
+}
+
+
+def test_paper_rule_gives_the_iterations_it_gave_before_on_the_cup():
+    from topo_drake.control.diagram import GraspDiagram
+    from topo_drake.grasp import grasp_segment, prepare_segments
+    from topo_drake.hands import get_hand
+    from topo_drake.io import load_points
+    from topo_drake.topology import find_loops
+
+    cloud = load_points("cup", seed=0)
+    loops = find_loops(cloud.points, hand_min_diameter=get_hand("barrett").min_loop_diameter)
+    chosen = [k for k, lp in enumerate(loops.loops) if lp.graspable]
+    system = None
+    for approach, runs in CUP_PAPER_RUNS.items():
+        work = prepare_segments(loops, chosen, mesh=cloud.mesh, approach=approach)
+        system = system or GraspDiagram(work.collision_mesh, decomposition=work.decomposition)
+        for segment, iterations, stop, gli in runs:
+            k, i, target, _, seed = work.items[segment]
+            rule = StopRule(kind="paper")
+            hyp = grasp_segment(
+                system, work.loop_vertices[k], k, i, target, work.surface, approach, rule, seed
+            )
+            assert (hyp.iterations, hyp.stop) == (iterations, stop), f"{approach} segment {segment}"
+            assert hyp.max_gauss_linking == pytest.approx(gli, abs=1e-9)

@@ -83,6 +83,7 @@ def config_from_args(args):
         controller=args.controller,
         hand=hand,
         approaches=(args.approach,) if args.approach else None,
+        stop_rule_kind=args.stop_rule,
         segment_length=args.segment_length,
         epsilon=args.epsilon,
         exact=args.exact,

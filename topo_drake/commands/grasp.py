@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from dataclasses import replace
 
 from topo_drake import interrupts, status
 from topo_drake.commands.inputs import find_input_loops, load_input, output_transaction
@@ -121,6 +122,8 @@ def _grasp(args, tx) -> int:
     from topo_drake.scenario import load_scenario, scenario_for  # loads pydrake
 
     scenario = load_scenario(scenario_for(args.hand, args.scenario))
+    if args.stop_rule is not None:
+        scenario = replace(scenario, stop_rule=replace(scenario.stop_rule, kind=args.stop_rule))
     hand = get_hand(args.hand if args.hand is not None else scenario.hand)
     args.hand = hand.name  # the hand the run uses, for the loop limits and the provenance
     json_path = tx.add_file(args.json, "JSON") if args.json else None

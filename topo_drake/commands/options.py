@@ -11,6 +11,7 @@ from topo_drake.approaches import APPROACHES
 from topo_drake.arguments import epsilon, number, positive_int, seed
 from topo_drake.constants import MAX_SEGMENT_LENGTH
 from topo_drake.control import CONTROLLERS
+from topo_drake.control.stop_rule import STOP_RULES
 from topo_drake.downsample import DOWNSAMPLE_ABOVE
 from topo_drake.hands import HANDS
 from topo_drake.io import DEFAULT_NOISE, DEFAULT_POINTS
@@ -127,6 +128,14 @@ def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
         choices=CONTROLLERS.names(),
         default=CONTROLLERS.default,
         help="differential IK (default) or the paper's Jacobian transpose",
+    )
+    g.add_argument(
+        "--stop-rule",
+        choices=STOP_RULES,
+        default=None,
+        help="when the controller stops: converged (windings, plane distance and collision term "
+        "settled) or paper (the windings gained under 0.01 turns in 200 iterations); default: the "
+        "scenario's, converged",
     )
     g.add_argument(
         "--segment-length",

@@ -9,8 +9,9 @@
 
 ``GraspDiagram.run(target, q0)`` resets the controller state to q0 and the task map's
 segment parameter to ``target``, then advances a Drake Simulator until the stop rule
-(``topo_drake.control.stop_rule``) ends the run: the windings stop improving (the paper's
-rule: the gain over the last ``window`` = 200 control iterations is below ``min_gain``), the
+(``topo_drake.control.stop_rule``) ends the run: the grasp has settled (default: windings,
+plane distance and collision term within small bands over the last iterations; the paper's
+rule: the winding gain over the last 200 control iterations is below ``min_gain``), the
 controller is stuck, or ``max_iterations``. The q of every control iteration (the
 controller's own periodic update) is logged by a ``VectorLogSink`` sampled at the
 controller's period (``control_iterates``), and the rule takes one record per logged
@@ -157,7 +158,6 @@ class GraspDiagram:
         self.task_map.set_target(self.task_map_context, target)
         log = self.q_logger.FindMutableLog(self.context)
         log.Clear()
-        l = self.task_map.num_windings
         gamma_port = self.task_map.GetOutputPort("task_coordinates")
         distance_port = self.task_map.GetOutputPort("min_distance")
         stop = StopMonitor(rule)
@@ -168,7 +168,7 @@ class GraspDiagram:
             # controller's period); other simulator steps (e.g. a visualizer's publish) add none.
             if log.num_samples() <= stop.count:
                 return EventStatus.Succeeded()
-            record = gamma_port.Eval(tm_ctx)[:l], distance_port.Eval(tm_ctx)[0], controller.last_step_ok(ctx)
+            record = gamma_port.Eval(tm_ctx), distance_port.Eval(tm_ctx)[0], controller.last_step_ok(ctx)
             if stop.add(*record):
                 return EventStatus.ReachedTermination(controller, stop.reason)
             return EventStatus.Succeeded()

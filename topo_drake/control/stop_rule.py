@@ -1,11 +1,23 @@
-"""When a controller run stops (paper Sec. IV), applied to one record per control iteration.
+"""When a controller run stops, applied to one record per control iteration.
 
 A run's records are indexed by the control iteration k: k = 0 is the start configuration,
 record k the configuration after the controller's k-th periodic update. ``StopMonitor``
 consumes them in order, so the decision depends on the control iterations only, not on how
 many simulator steps (for example a visualizer's publish events) lie between them.
+
+Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
+
+- ``converged``: the grasp has settled: over the last ``settle_window`` iterations every
+  winding number, the plane distance d and the collision term c each stayed within a band
+  of ``winding_tolerance`` (turns), ``plane_tolerance`` (m) and ``collision_tolerance``;
+- ``paper`` (paper Sec. IV): the windings gained less than ``min_gain`` (max over the curves)
+  over the last ``window`` = 200 iterations, so a run takes at least 200 iterations.
+
+Both also stop after ``stuck_iterations`` consecutive unusable controller steps and at
+``max_iterations``.
 """
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,33 +25,55 @@ import numpy as np
 from topo_drake.constants import PENETRATION_TOLERANCE
 from topo_drake.errors import ParameterError
 
+#: The stop rules by name; the first is the default.
+STOP_RULES = ("converged", "paper")
+
 
 @dataclass
 class StopRule:
-    """When the controller stops (paper Sec. IV).
+    """When the controller stops (see the module doc).
 
-    window: control iterations over which the winding gain is measured (paper: 200).
-    min_gain: a gain (max over the curves, turns) below this is insignificant.
+    kind: one of ``STOP_RULES``.
+    window: the paper rule's iterations over which the winding gain is measured (paper: 200).
+    min_gain: the paper rule's insignificant gain (max over the curves, turns).
+    settle_window: the converged rule's iterations over which the grasp must have settled.
+    winding_tolerance: largest band (max - min, turns) of every winding number over it.
+    plane_tolerance: largest band (m) of the plane distance d over it.
+    collision_tolerance: largest band of the collision term c (dimensionless) over it.
     max_iterations: iteration cap. stuck_iterations: consecutive stuck steps that stop it.
     max_penetration: the run returns the last iterate whose hand-object signed distance is
         above -max_penetration (m): a linearised safety filter can overshoot by a millimetre
         or two where the closest features of two convex pieces switch.
     """
 
+    kind: str = STOP_RULES[0]
     window: int = 200
     min_gain: float = 0.01
+    settle_window: int = 30
+    winding_tolerance: float = 0.02
+    plane_tolerance: float = 0.001
+    collision_tolerance: float = 0.5
     max_iterations: int = 1500
     stuck_iterations: int = 25
     max_penetration: float = PENETRATION_TOLERANCE
 
     def check(self) -> "StopRule":
-        """This, after checking the counts are positive and the tolerances non-negative (ParameterError)."""
-        for name in ("window", "max_iterations", "stuck_iterations"):
+        """This, after checking the kind, that the counts are positive and the tolerances
+        non-negative (ParameterError)."""
+        if self.kind not in STOP_RULES:
+            raise ParameterError(f"stop_rule kind must be one of {', '.join(STOP_RULES)}, got {self.kind!r}")
+        for name in ("window", "settle_window", "max_iterations", "stuck_iterations"):
             if not getattr(self, name) >= 1:
                 raise ParameterError(
                     f"stop_rule {name} must be a positive number of iterations, got {getattr(self, name)}"
                 )
-        for name in ("min_gain", "max_penetration"):
+        for name in (
+            "min_gain",
+            "winding_tolerance",
+            "plane_tolerance",
+            "collision_tolerance",
+            "max_penetration",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ParameterError(f"stop_rule {name} must be a finite non-negative number, got {value}")
@@ -49,17 +83,21 @@ class StopRule:
 class StopMonitor:
     """The stop rule over one run's per-iteration records.
 
-    ``add(windings, min_distance, step_ok)`` takes record k (k = 0 first: the start, whose
-    ``step_ok`` is ignored) and returns True when the run stops after it. Afterwards
-    ``reason`` is "converged" (the windings gained less than ``min_gain`` over the last
-    ``window`` iterations), "stuck" (``stuck_iterations`` consecutive unusable steps) or
-    "iteration cap"; ``safe_index`` is the last iteration whose min distance (m) was above
-    ``-max_penetration``; ``windings`` (k+1, l) holds the records' winding numbers (turns).
+    ``add(gamma, min_distance, step_ok)`` takes record k (k = 0 first: the start, whose
+    ``step_ok`` is ignored): the task coordinates gamma (l+3,) = (w_1..w_l (turns), d (m),
+    c, r (m)), the smallest hand-object signed distance (m) and whether the controller's step
+    was usable; it returns True when the run stops after it. Afterwards ``reason`` is
+    "converged" (the rule's criterion held), "stuck" (``stuck_iterations`` consecutive
+    unusable steps) or "iteration cap"; ``safe_index`` is the last iteration whose min
+    distance was above ``-max_penetration``; ``windings`` (k+1, l) holds the records' winding
+    numbers (turns).
     """
 
     def __init__(self, rule: StopRule):
         self.rule = rule.check()
         self._windings: list[np.ndarray] = []
+        self._recent: deque = deque(maxlen=rule.settle_window)  # (w_1..w_l, d, c) per record
+        self._tolerance = None
         self.safe_index = 0
         self.reason = "iteration cap"
         self._stuck = 0
@@ -73,19 +111,39 @@ class StopMonitor:
         """Records taken so far (the next record is iteration ``count``)."""
         return len(self._windings)
 
-    def add(self, windings, min_distance: float, step_ok: bool) -> bool:
+    def add(self, gamma, min_distance: float, step_ok: bool) -> bool:
         rule = self.rule
-        self._windings.append(np.array(windings, dtype=np.float64))
+        gamma = np.asarray(gamma, dtype=np.float64)
+        self._windings.append(gamma[:-3].copy())
         k = len(self._windings) - 1
         if min_distance >= -rule.max_penetration:
             self.safe_index = k
+        if rule.kind == "converged":
+            self._recent.append(gamma[:-1])
         if k == 0:
             return False
         self._stuck = 0 if step_ok else self._stuck + 1
         if self._stuck >= rule.stuck_iterations:
             self.reason = "stuck"
             return True
-        if k >= rule.window and np.max(self._windings[k] - self._windings[k - rule.window]) < rule.min_gain:
+        if self._converged(k):
             self.reason = "converged"
             return True
         return False
+
+    def _converged(self, k: int) -> bool:
+        rule = self.rule
+        if rule.kind == "paper":
+            w = self._windings
+            return k >= rule.window and np.max(w[k] - w[k - rule.window]) < rule.min_gain
+        if k < rule.settle_window:
+            return False
+        if self._tolerance is None:  # limits of (w_1..w_l, d, c)
+            l = len(self._windings[0])
+            self._tolerance = np.r_[
+                np.full(l, rule.winding_tolerance), rule.plane_tolerance, rule.collision_tolerance
+            ]
+        recent = np.array(self._recent)  # the last settle_window records
+        half = len(recent) // 2
+        drift = recent[half:].mean(axis=0) - recent[: len(recent) - half].mean(axis=0)
+        return bool(np.all(np.abs(drift) < self._tolerance))

@@ -8,6 +8,7 @@ import numpy as np
 
 from topo_drake.approaches import APPROACHES
 from topo_drake.constants import MAX_SEGMENT_LENGTH
+from topo_drake.control.stop_rule import StopRule
 from topo_drake.errors import ParameterError
 
 #: The reduced versions (``quick``): what each experiment keeps.
@@ -32,7 +33,8 @@ class ExperimentConfig:
     quick: the reduced CI versions (``QUICK``). seed: every random choice. workers: processes
     over segments (default: available cores; quick: 2). controller: "diffik" or "jt".
     approaches: approach modes (default: the experiment's own: objects all available modes,
-    the others "straight"). segment_length: grasp-target spacing along loops (m; default
+    the others "straight"). stop_rule_kind: a name of ``control.stop_rule.STOP_RULES`` (default:
+    the scenario's; quick: the paper's rule, shortened). segment_length: grasp-target spacing along loops (m; default
     ``constants.MAX_SEGMENT_LENGTH``, quick 0.2, i.e. the loop's own edges). epsilon, exact,
     min_diameter: loops options (min_diameter None: the hand's, except the scale sweep which
     tries every loop as the paper did). points, noise: override the paper's samples/sigma.
@@ -45,6 +47,7 @@ class ExperimentConfig:
     controller: str = "diffik"
     hand: str = "barrett"
     approaches: tuple | None = None
+    stop_rule_kind: str | None = None
     segment_length: float | None = None
     epsilon: object = "auto"
     exact: bool = False
@@ -85,19 +88,19 @@ class ExperimentConfig:
         return QUICK["segment_length"] if self.quick else MAX_SEGMENT_LENGTH
 
     def stop_rule(self):
-        """The controller's StopRule: the paper's (None, the default) or quick's shorter one."""
+        """The controller's StopRule: None (the scenario's), the rule ``stop_rule_kind`` names,
+        or quick's shorter one (the paper's rule unless ``stop_rule_kind`` says otherwise)."""
         if not self.quick:
-            return None
-        from topo_drake.control.diagram import StopRule  # loads pydrake
-
-        return StopRule(window=QUICK["stop_window"], max_iterations=QUICK["max_iterations"])
+            return None if self.stop_rule_kind is None else StopRule(kind=self.stop_rule_kind).check()
+        kind = self.stop_rule_kind or "paper"
+        return StopRule(kind=kind, window=QUICK["stop_window"], max_iterations=QUICK["max_iterations"])
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["verify"] = self.verify.to_dict() if self.verify is not None else None
         d["segment_length"] = self.segment()
         rule = self.stop_rule()
-        d["stop_rule"] = asdict(rule) if rule is not None else "default (paper: 200-iteration window)"
+        d["stop_rule"] = asdict(rule) if rule is not None else "default (the scenario's)"
         d["approaches"] = list(self.approaches) if self.approaches is not None else None
         return d
 

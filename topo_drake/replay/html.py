@@ -190,6 +190,10 @@ def replay_best_hypothesis(result, object_mesh, path, points=None, **kwargs) -> 
         raise NoLoopsError("no accepted grasp hypothesis to replay")
     best = max(result.hypotheses, key=lambda h: h.max_gauss_linking)
     loop = result.loops.loops[best.loop].vertices
+    if result.scenario and "stop_rule" not in kwargs:  # re-run with the rule the grasps were made with
+        from topo_drake.control.stop_rule import StopRule
+
+        kwargs["stop_rule"] = StopRule(**result.scenario["stop_rule"])
     return write_grasp_replay(
         object_mesh,
         best,

@@ -119,7 +119,7 @@ def test_controller_raises_the_windings_on_a_torus(torus_setup, controller):
     target = SegmentTarget.from_frames(frames, 5)
     q0, w0 = initial_configuration(sys_, target)
     run = sys_.run(target, q0)
-    assert run.iterations >= 200 or run.reason == "stuck"
+    assert run.reason in ("converged", "stuck"), run.reason  # settled, not cut off by the cap
     w = run.windings[-1]
     assert np.all(w > w0 + 0.2), (w0, w, run.reason)
     sd = sys_.signed_distance(run.q, 0.05)

@@ -68,22 +68,44 @@ def test_converged_rule_stops_once_the_grasp_has_settled():
     assert paper >= 200 and stopped < paper
 
 
+def test_converged_rule_never_runs_longer_than_the_papers():
+    """Seeded random walks of the windings and plane distance, and a collision term that keeps
+    rising (so the grasp never settles): the converged rule stops exactly where the paper's
+    rule does, at the first 200-iteration window without gain (or neither stops)."""
+    rng = np.random.default_rng(7)
+    stops = []
+    for _ in range(20):
+        w = 0.5 + np.cumsum(rng.normal(0.0, 0.002, 1500))
+        d = 0.02 + np.cumsum(rng.normal(0.0, 2e-4, 1500))
+        c = 0.1 * np.arange(1500) + rng.uniform(0.0, 0.3, 1500)
+        records = [_gamma(*x) for x in zip(w, d, c, strict=True)]
+        paper, _ = _run(StopRule(kind="paper"), records)
+        converged, _ = _run(StopRule(), records)
+        assert converged == paper
+        stops.append(paper)
+    assert sum(s is not None for s in stops) >= 5  # the walks do stop the paper's rule
+
+
 @pytest.mark.parametrize("still_changing", ["windings", "plane distance", "collision term"])
 def test_converged_rule_does_not_stop_while_a_signal_changes(still_changing):
     """Two of the three signals flat, the third still drifting steadily (several times its
-    tolerance over the settle window): the run goes on to the iteration cap."""
+    tolerance over the settle window): the run does not stop before the paper's rule would
+    (windings rising: to the iteration cap; flat windings: at the paper's 200 iterations)."""
     rule = StopRule(max_iterations=600)
     k = np.arange(601)
     w, d, c = np.full(601, 0.9), np.full(601, 0.01), np.full(601, 0.5)
     if still_changing == "windings":
-        w = 0.3 + 0.003 * k  # 0.045 turns per 15 iterations (half the window): the tolerance is 0.02
+        w = 0.3 + 0.001 * k  # 0.015 turns per 15 iterations (half the window): the tolerance is 0.005
     elif still_changing == "plane distance":
         d = 0.13 - 2e-4 * k  # 3 mm per 15 iterations: the tolerance is 1 mm
     else:
         c = 0.1 * k + 0.3 * (-1.0) ** k  # chatter on a trend of 1.5 per 15 iterations: tolerance 0.5
     stopped, monitor = _run(rule, [_gamma(*x) for x in zip(w, d, c, strict=True)])
-    # the cap itself is the simulator's end time (GraspDiagram.run): the monitor never stops
-    assert stopped is None and monitor.count == 601 and monitor.reason == "iteration cap"
+    if still_changing == "windings":
+        # the cap itself is the simulator's end time (GraspDiagram.run): the monitor never stops
+        assert stopped is None and monitor.count == 601 and monitor.reason == "iteration cap"
+    else:
+        assert stopped == 200 and monitor.reason == "converged"
 
 
 def test_monitor_stuck_and_safe_index():

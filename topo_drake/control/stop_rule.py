@@ -7,11 +7,13 @@ many simulator steps (for example a visualizer's publish events) lie between the
 
 Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
 
-- ``converged``: the grasp has settled: over the last ``settle_window`` iterations every
-  winding number, the plane distance d and the collision term c each stayed within a band
-  of ``winding_tolerance`` (turns), ``plane_tolerance`` (m) and ``collision_tolerance``;
 - ``paper`` (paper Sec. IV): the windings gained less than ``min_gain`` (max over the curves)
-  over the last ``window`` = 200 iterations, so a run takes at least 200 iterations.
+  over the last ``window`` = 200 iterations, so a run takes at least 200 iterations;
+- ``converged``: the grasp has settled: between the two halves of the last ``settle_window``
+  iterations, the mean of every winding number, of the plane distance d and of the
+  collision term c moved by less than ``winding_tolerance`` (turns), ``plane_tolerance`` (m)
+  and ``collision_tolerance`` (a contact's chatter averages out, a drift does not); or the
+  paper's criterion holds, so that no run takes longer than under the paper's rule.
 
 Both also stop after ``stuck_iterations`` consecutive unusable controller steps and at
 ``max_iterations``.
@@ -37,9 +39,9 @@ class StopRule:
     window: the paper rule's iterations over which the winding gain is measured (paper: 200).
     min_gain: the paper rule's insignificant gain (max over the curves, turns).
     settle_window: the converged rule's iterations over which the grasp must have settled.
-    winding_tolerance: largest band (max - min, turns) of every winding number over it.
-    plane_tolerance: largest band (m) of the plane distance d over it.
-    collision_tolerance: largest band of the collision term c (dimensionless) over it.
+    winding_tolerance: largest change (turns) of a winding number's mean between its halves.
+    plane_tolerance: largest change (m) of the plane distance d's mean between them.
+    collision_tolerance: largest change of the collision term c's mean (dimensionless).
     max_iterations: iteration cap. stuck_iterations: consecutive stuck steps that stop it.
     max_penetration: the run returns the last iterate whose hand-object signed distance is
         above -max_penetration (m): a linearised safety filter can overshoot by a millimetre
@@ -50,7 +52,7 @@ class StopRule:
     window: int = 200
     min_gain: float = 0.01
     settle_window: int = 30
-    winding_tolerance: float = 0.02
+    winding_tolerance: float = 0.005
     plane_tolerance: float = 0.001
     collision_tolerance: float = 0.5
     max_iterations: int = 1500
@@ -132,11 +134,10 @@ class StopMonitor:
         return False
 
     def _converged(self, k: int) -> bool:
-        rule = self.rule
-        if rule.kind == "paper":
-            w = self._windings
-            return k >= rule.window and np.max(w[k] - w[k - rule.window]) < rule.min_gain
-        if k < rule.settle_window:
+        rule, w = self.rule, self._windings
+        if k >= rule.window and np.max(w[k] - w[k - rule.window]) < rule.min_gain:
+            return True  # the paper's criterion
+        if rule.kind == "paper" or k < rule.settle_window:
             return False
         if self._tolerance is None:  # limits of (w_1..w_l, d, c)
             l = len(self._windings[0])

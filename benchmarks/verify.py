@@ -19,7 +19,9 @@ Cases:
 Wall and CPU seconds are both printed, with the machine's load average: on a machine shared
 with other jobs the wall time grows while the CPU time of this process does not.
 
-Usage: python benchmarks/verify.py [--repeats 5] [--hold-repeats 3] [--skip-cup] [--workers 2]
+Usage: python benchmarks/verify.py [--repeats 5] [--hold-repeats 3] [--skip-cup | --only-cup]
+           [--workers 2]
+       python benchmarks/verify.py --grasps-json PATH [--workers 2]   (an existing verified run)
 """
 
 from __future__ import annotations
@@ -124,16 +126,21 @@ def cup(args) -> None:
         t0 = time.perf_counter()
         subprocess.run(base, check=True)
         plain = time.perf_counter() - t0
+    print(
+        f"topo-drake grasp cup --verify, {args.workers} workers: {wall:.1f} s wall, {cpu:.0f} s CPU "
+        f"(target <= 60 s); reference: grasp cup without --verify {plain:.1f} s wall"
+    )
+    hypotheses(data, args.workers)
+
+
+def hypotheses(data: dict, workers: int) -> None:
+    """The verification figures of a verified grasps.json's hypotheses."""
     hyps = [h for h in data["hypotheses"] if h.get("verification")]
     esc = [h["verification"]["escape"] for h in hyps]
     out_cpu = [e["cpu_seconds"] for e in esc if e["found"]]
     caged_cpu = [e["cpu_seconds"] for e in esc if not e["found"]]
     holds = [h["verification"][k] for h in hyps for k in ("hold", "cage_hold")]
     full = [x for x in holds if abs(x["simulated"] - 8.5) < 1e-6]
-    print(
-        f"topo-drake grasp cup --verify, {args.workers} workers: {wall:.1f} s wall, {cpu:.0f} s CPU "
-        f"(target <= 60 s); reference: grasp cup without --verify {plain:.1f} s wall"
-    )
     print(
         f"  {len(hyps)} hypotheses: {len(out_cpu)} escaped, median {median(out_cpu):.3f} s CPU "
         f"(target <= 1 s); {len(caged_cpu)} no escape found, each searching its "
@@ -145,11 +152,10 @@ def cup(args) -> None:
         f"ran the full 8.5 s: median {median([x['seconds'] for x in full]):.2f} s wall, "
         f"{median([x.get('cpu_seconds', float('nan')) for x in full]):.2f} s CPU (target <= 5 s)"
     )
-    bound = sum(caged_cpu) / args.workers
+    bound = sum(caged_cpu) / workers
     print(
         f"  lower bound on the wall time from the caged searches alone: {sum(caged_cpu):.0f} s CPU / "
-        f"{args.workers} workers = {bound:.0f} s"
-        + (" > 60 s: the target cannot be met" if bound > 60 else "")
+        f"{workers} workers = {bound:.0f} s" + (" > 60 s: the target cannot be met" if bound > 60 else "")
     )
 
 
@@ -160,7 +166,15 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip-cup", action="store_true")
     ap.add_argument("--only-cup", action="store_true")
+    ap.add_argument(
+        "--grasps-json",
+        metavar="PATH",
+        help="only summarise the hypotheses of this verified grasps.json (written with --workers)",
+    )
     args = ap.parse_args()
+    if args.grasps_json:
+        hypotheses(json.loads(Path(args.grasps_json).read_text()), args.workers)
+        return
     if not args.only_cup:
         constructed(args)
     if not args.skip_cup:

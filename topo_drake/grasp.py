@@ -33,7 +33,8 @@ from topo_drake.constants import MAX_SEGMENT_LENGTH, REPORT_DISTANCE
 from topo_drake.control import CONTROLLERS
 from topo_drake.errors import NoLoopsError, ParameterError
 from topo_drake.hands import get_hand
-from topo_drake.hypotheses import GraspHypothesis, GraspResult, linking_scores
+from topo_drake.hypotheses import GraspHypothesis, GraspResult, linking_scores, linking_with_every_loop
+from topo_drake.ranking import rank_hypotheses
 from topo_drake.topology import find_loops, segment_frames
 from topo_drake.workers import default_workers, run_in_workers
 
@@ -285,7 +286,9 @@ def generate_grasp_hypotheses(
             caller has them (default: V-HACD of the collision mesh).
 
     Returns:
-        GraspResult with accepted hypotheses and rejected starts, sorted by (loop, segment).
+        GraspResult with the accepted hypotheses ranked best first (``topo_drake.ranking``:
+        verification verdicts when run, then GLI, then clearance) and the rejected starts
+        sorted by (loop, segment).
 
     Raises:
         NoLoopsError: no graspable loop.
@@ -343,9 +346,17 @@ def generate_grasp_hypotheses(
     results = list(_map(items, init, n_workers, progress))
     t_control = time.perf_counter() - t0
     results.sort(key=lambda h: (h.loop, h.segment))
+    every_loop = [lp.vertices for lp in loops_result.loops]
+    closed = get_hand(hand).closed_curves
+    for h in results:
+        if h.accepted:
+            curves = [np.asarray(c, dtype=np.float64) for c in h.control_curves]
+            h.gauss_linking_by_loop, h.max_gauss_linking_any, h.best_loop = linking_with_every_loop(
+                curves, every_loop, closed
+            )
     return GraspResult(
         loops=loops_result,
-        hypotheses=[h for h in results if h.accepted],
+        hypotheses=rank_hypotheses([h for h in results if h.accepted]),
         rejected=[h for h in results if not h.accepted],
         approach=approach,
         controller=controller,

@@ -11,6 +11,7 @@ import numpy as np
 from topo_drake.constants import GLI_THRESHOLDS
 from topo_drake.errors import GeometryError
 from topo_drake.invariants import gauss_linking_many
+from topo_drake.ranking import best_hypothesis, best_summary, check_top
 
 
 @dataclass
@@ -23,7 +24,11 @@ class GraspHypothesis:
     start; approach_path: the planned waypoints (poses) with ``approach`` "rrt" (the
     controller starts at the last), start_kind "heuristic" or "sphere", planning_seconds;
     u (nu,) rad; control_curves list of (n_j, 3)
-    lists (m); gauss_linking (l,) of each curve with the loop; min_distance (m) hand-object.
+    lists (m); gauss_linking (l,) of each curve with the loop; min_distance (m) hand-object;
+    rank: 1 for the best hypothesis of the result (``topo_drake.ranking``; None: not ranked);
+    gauss_linking_by_loop (K,): per loop of the object the largest |GLI| of a curve with it,
+    max_gauss_linking_any the largest of those and best_loop its loop
+    (``linking_with_every_loop``).
     """
 
     loop: int
@@ -49,6 +54,10 @@ class GraspHypothesis:
     autograsp: dict = field(default_factory=dict)
     seconds: float = 0.0
     verification: dict = field(default_factory=dict)
+    rank: int | None = None
+    gauss_linking_by_loop: list = field(default_factory=list)
+    max_gauss_linking_any: float = float("nan")
+    best_loop: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -60,6 +69,8 @@ class GraspResult:
 
     input_options: what rebuilds the object (input, sampling options, edge limit, hand,
     scenario; set by the CLI, read by ``topo-drake verify``), written to the JSON when set.
+    hypotheses are best first when ranked (``topo_drake.ranking``); top: the JSON keeps only
+    the first ``top`` of them (None: all), while the summary counts them all.
     """
 
     loops: object
@@ -71,6 +82,11 @@ class GraspResult:
     seconds: dict
     input_options: dict = field(default_factory=dict)
     scenario: dict | None = None  # Scenario.to_dict() of the settings the hypotheses were made with
+    top: int | None = None
+
+    def kept(self) -> list[GraspHypothesis]:
+        """The hypotheses the JSON lists: the first ``top`` (all when None)."""
+        return self.hypotheses if self.top is None else self.hypotheses[: check_top(self.top)]
 
     def summary(self) -> dict:
         """Counts of the paper's Fig. 7/9: starts generated/rejected, hypotheses, GLI shares."""
@@ -91,6 +107,8 @@ class GraspResult:
             out[f"gli>={t}"] = float(np.mean(g >= t)) if n else 0.0
         out["median_gli"] = float(np.median(g)) if n else float("nan")
         out["seconds"] = self.seconds.get("total", 0.0)
+        out["top"] = self.top
+        out["best"] = best_summary(best_hypothesis(self.hypotheses)) if n else None
         if any(h.verification for h in self.hypotheses):
             from topo_drake.verify.summary import verification_summary  # only for verified hypotheses
 
@@ -104,7 +122,7 @@ class GraspResult:
                 "approach": self.approach,
                 "controller": self.controller,
                 "hand": self.hand,
-                "hypotheses": [h.to_dict() for h in self.hypotheses],
+                "hypotheses": [h.to_dict() for h in self.kept()],
                 "rejected": [h.to_dict() for h in self.rejected],
                 "summary": self.summary(),
             }
@@ -135,3 +153,17 @@ def linking_scores(curves, loop_vertices, closed: bool = False) -> np.ndarray:
         moved = stack + np.array([0.0, 0.0, 1e-6])
         g = gauss_linking_many(moved, loop_vertices, closed_a=closed, closed_b=True)
     return np.round(g) + 0.0 if closed else g
+
+
+def linking_with_every_loop(curves, loops_vertices, closed: bool = False) -> tuple[list, float, int]:
+    """How well the control curves link each loop of the object, not only the target loop.
+
+    curves: the hand's control curves, a list of (n_j, 3) arrays (m); loops_vertices: one
+    (s_k, 3) closed polygon per loop of the object (m). Returns (per loop k the largest
+    |Gauss linking| over the curves (K,), the largest of those, the loop k that has it). The
+    absolute value, because a loop's direction is arbitrary (the target loop's score
+    ``max_gauss_linking`` is signed by the start pose's orientation instead).
+    """
+    per_loop = [float(np.max(np.abs(linking_scores(curves, v, closed)))) for v in loops_vertices]
+    best = int(np.argmax(per_loop))
+    return per_loop, per_loop[best], best

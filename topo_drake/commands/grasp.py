@@ -8,6 +8,7 @@ import time
 from dataclasses import replace
 
 from topo_drake import interrupts, status
+from topo_drake.arguments import positive_int
 from topo_drake.commands.inputs import find_input_loops, load_input, output_transaction
 from topo_drake.commands.options import (
     add_grasp_arguments,
@@ -19,6 +20,7 @@ from topo_drake.commands.options import (
 from topo_drake.constants import GLI_PARTIAL, GLI_THRESHOLDS
 from topo_drake.hands import get_hand
 from topo_drake.provenance import provenance
+from topo_drake.ranking import RANKED_VERDICTS
 from topo_drake.report import format_table, save_figure, write_json
 from topo_drake.verify import command as verify_cmd
 from topo_drake.verify.command import add_verify_options
@@ -57,6 +59,14 @@ def add_grasp_parser(sub, parents) -> None:
     o.add_argument("--json", metavar="PATH", help="also write the JSON to this path")
     o.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     o.add_argument(
+        "--top",
+        type=positive_int,
+        default=None,
+        metavar="K",
+        help="keep the K best hypotheses in grasps.json (ranked by verification verdicts when run, "
+        "then GLI, then clearance; default: all)",
+    )
+    o.add_argument(
         "--meshcat", action="store_true", help="show the scene in Meshcat (off by default: headless)"
     )
     o.add_argument(
@@ -69,9 +79,19 @@ def add_grasp_parser(sub, parents) -> None:
 
 def grasp_summary_rows(result) -> list[dict]:
     """The summary table of ``topo-drake grasp``: starts accepted by the straight-line test and
-    by RRT side by side, hypotheses and their Gauss-linking shares."""
+    by RRT side by side, hypotheses and their Gauss-linking shares, and the best grasp's
+    numbers (rank 1: its loop and segment, GLI, clearance and, when verified, verdicts)."""
     s = result.summary()
     rrt = "-" if s["accepted_rrt"] is None else s["accepted_rrt"]
+    best = s["best"] or {}
+    shown = {}
+    if best:
+        shown = {
+            "best (loop/segment)": f"{best['loop']}/{best['segment']}",
+            "best GLI": f"{best['max_gauss_linking']:.3g}",
+            "best clearance (mm)": f"{1000 * best['min_distance']:.1f}",
+        }
+        shown.update({f"best {k}": "yes" if best[k] else "no" for k in RANKED_VERDICTS if k in best})
     return [
         {
             "loops": f"{s['graspable_loops']}/{s['loops']}",
@@ -83,6 +103,7 @@ def grasp_summary_rows(result) -> list[dict]:
             **{f"GLI>={t}": f"{100 * s[f'gli>={t}']:.0f} %" for t in GLI_THRESHOLDS},
             "median GLI": s["median_gli"],
             "time (s)": s["seconds"],
+            **shown,
         }
     ]
 
@@ -156,6 +177,7 @@ def _grasp(args, tx) -> int:
         **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}),
     )
     result.input_options = verify_cmd.input_options(args, result_loops, hand.name, args.scenario)
+    result.top = args.top
     say(
         args,
         f"{cloud.name}: {len(cloud.points)} points, edge limit {result_loops.epsilon:.4f} m, "

@@ -185,10 +185,12 @@ def write_grasp_replay(
 
 
 def replay_best_hypothesis(result, object_mesh, path, points=None, **kwargs) -> Path:
-    """The replay of the hypothesis with the largest max GLI of a ``GraspResult``."""
+    """The replay of the best hypothesis of a ``GraspResult`` (``topo_drake.ranking``)."""
+    from topo_drake.ranking import best_hypothesis
+
     if not result.hypotheses:
         raise NoLoopsError("no accepted grasp hypothesis to replay")
-    best = max(result.hypotheses, key=lambda h: h.max_gauss_linking)
+    best = best_hypothesis(result.hypotheses)
     loop = result.loops.loops[best.loop].vertices
     if result.scenario and "stop_rule" not in kwargs:  # re-run with the rule the grasps were made with
         from topo_drake.control.stop_rule import StopRule

@@ -171,6 +171,7 @@ def load_object(data: dict, grasps_path="grasps file"):
 
 def cmd_verify(args) -> int:
     """``topo-drake verify GRASPS_JSON``."""
+    from topo_drake.ranking import best_summary, rank_hypotheses
     from topo_drake.report import check_writable, format_table, write_json
     from topo_drake.verify.summary import verification_summary
     from topo_drake.verify.verifier import verify_hypotheses
@@ -198,7 +199,9 @@ def cmd_verify(args) -> int:
     )
     for h, v in zip(hyps, results):
         h["verification"] = v
+    hyps = data["hypotheses"] = rank_hypotheses(hyps)  # verdicts first now that they exist
     summary = verification_summary(hyps)
+    summary["best"] = best_summary(hyps[0]) if hyps else None
     data.setdefault("summary", {}).update(summary)
     data["verify_options"] = options.to_dict()
     if not args.quiet:
@@ -211,7 +214,7 @@ def cmd_verify(args) -> int:
     if args.html:
         from topo_drake.verify.replay import write_hold_replay
 
-        best = max(hyps, key=lambda h: float(h.get("max_gauss_linking", float("-inf"))))
+        best = hyps[0]
         written.append(
             write_hold_replay(mesh, decomposition, best, args.html, scenario=scenario, options=options)
         )

@@ -287,3 +287,36 @@ def test_verification_summary_shares():
     assert s["verified"] == 4
     assert s["caged"] == 0.5 and s["held"] == 0.75 and s["cage_held"] == 0.25
     assert s["auc_caged"] == 1.0 and s["auc_cage_held"] == 1.0 and s["auc_held"] == 1.0
+
+
+def test_gli_verdict_figure_reports_each_verdicts_auc():
+    from topo_drake.verify.figures import plot_gli_verdicts
+
+    rng = np.random.default_rng(1)
+    hs = []
+    for g in np.round(rng.uniform(0, 1.5, 30), 2):
+        caged, held, cage = bool(g > 0.7), bool(rng.random() < g / 1.5), bool(g > 1.0 and rng.random() < 0.7)
+        hs.append(
+            {
+                "max_gauss_linking": float(g),
+                "verification": {
+                    "escape": {"status": "no escape found" if caged else "escaped"},
+                    "hold": {"held": held},
+                    "cage_hold": {"held": cage},
+                },
+            }
+        )
+    fig = plot_gli_verdicts(hs)
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    g = np.array([h["max_gauss_linking"] for h in hs])
+    for label, key in (("caged", "escape"), ("held", "hold"), ("cage-held", "cage_hold")):
+        if key == "escape":
+            y = np.array([h["verification"]["escape"]["status"] == "no escape found" for h in hs])
+        else:
+            y = np.array([h["verification"][key]["held"] for h in hs])
+        pos, neg = g[y], g[~y]
+        brute = np.mean([(p > n) + 0.5 * (p == n) for p in pos for n in neg])  # pairwise ordering
+        (text,) = [t for t in legend if t.startswith(label + " ")]
+        assert text.endswith(f"AUC {brute:.2f}")
+    ticks = [t.get_text() for t in fig.axes[1].get_xticklabels()]
+    assert ticks[:2] == [f"yes ({int(sum(g > 0.7))})", f"no ({int(sum(g <= 0.7))})"]

@@ -59,7 +59,8 @@ def plot_gli_verdicts(hypotheses, title: str = "GLI against the verdicts"):
                 marker="o" if name == "yes" else "x",
             )
             ticks.append(x)
-            labels.append(f"{k.replace('_', '-')}\n{name} ({int(mask.sum())})")
+            labels.append(f"{name} ({int(mask.sum())})")
+        bx.text(3 * i + 0.5, -0.16, k.replace("_", "-"), transform=bx.get_xaxis_transform(), ha="center")
     ax.set_xlabel("false positive rate")
     ax.set_ylabel("true positive rate")
     ax.set_title("ROC of max GLI")

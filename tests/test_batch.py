@@ -256,10 +256,11 @@ def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
         "--temp-dir",
         head_tmp,
     ]
+    # the Ray Client server gives a new client's own server process 30 s to come up (its Python,
+    # Ray and the job's runtime_env with topo_drake); a loaded CI machine can need more
+    env = {**_env(ray_tmp), "RAY_CLIENT_SERVER_CHECK_CHANNEL_TIMEOUT_S": "300"}
     with open(log, "w") as sink:
-        head = subprocess.Popen(
-            cmd, env=_env(ray_tmp), stdout=sink, stderr=subprocess.STDOUT, start_new_session=True
-        )
+        head = subprocess.Popen(cmd, env=env, stdout=sink, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         deadline = time.time() + 180
         while "Ray runtime started" not in log.read_text():  # printed once every process is up
@@ -273,7 +274,11 @@ def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
         client_args = ["batch", str(inputs / "tori"), "--out", str(client_out), *OPTIONS]
         client_args += ["--scenario", str(inputs / "quick.yaml"), "--seeds", "2"]
         by_client = _cli([*client_args, "--address", f"ray://127.0.0.1:{client}"], ray_tmp)
-        assert by_client.returncode == 0, by_client.stderr
+        server_logs = "".join(
+            Path(f).read_text(errors="replace")[-2000:]
+            for f in glob.glob(f"{head_tmp}/session_*/logs/ray_client_server*.err")
+        )
+        assert by_client.returncode == 0, by_client.stderr + server_logs
     finally:
         _stop_group(head)
         shutil.rmtree(head_tmp, ignore_errors=True)

@@ -31,9 +31,9 @@ def _run(rule, records, distance=0.005):
     return None, monitor
 
 
-def test_the_default_is_the_converged_rule():
-    assert StopRule().kind == STOP_RULES[0] == "converged" and "paper" in STOP_RULES
-    with pytest.raises(ParameterError, match="stop_rule kind must be one of converged, paper"):
+def test_the_default_is_the_papers_rule():
+    assert StopRule().kind == STOP_RULES[0] == "paper" and "converged" in STOP_RULES
+    with pytest.raises(ParameterError, match="stop_rule kind must be one of paper, converged"):
         StopRule(kind="soon").check()
     with pytest.raises(ParameterError, match="stop_rule settle_window must be a positive"):
         StopRule(settle_window=0).check()
@@ -55,7 +55,7 @@ def test_converged_rule_stops_once_the_grasp_has_settled():
     once in contact: the
     run stops after every signal has settled, long before the paper's 200-iteration window,
     and the windings it stops at are within 0.02 turns of their limit."""
-    rule = StopRule(max_iterations=1500)
+    rule = StopRule(kind="converged", max_iterations=1500)
     k = np.arange(1500)
     w = 1.2 - 0.9 * np.exp(-k / 15.0)
     d = 0.005 + 0.015 * np.exp(-k / 10.0)
@@ -80,7 +80,7 @@ def test_converged_rule_never_runs_longer_than_the_papers():
         c = 0.1 * np.arange(1500) + rng.uniform(0.0, 0.3, 1500)
         records = [_gamma(*x) for x in zip(w, d, c, strict=True)]
         paper, _ = _run(StopRule(kind="paper"), records)
-        converged, _ = _run(StopRule(), records)
+        converged, _ = _run(StopRule(kind="converged"), records)
         assert converged == paper
         stops.append(paper)
     assert sum(s is not None for s in stops) >= 5  # the walks do stop the paper's rule
@@ -91,7 +91,7 @@ def test_converged_rule_does_not_stop_while_a_signal_changes(still_changing):
     """Two of the three signals flat, the third still drifting steadily (several times its
     tolerance over the settle window): the run does not stop before the paper's rule would
     (windings rising: to the iteration cap; flat windings: at the paper's 200 iterations)."""
-    rule = StopRule(max_iterations=600)
+    rule = StopRule(kind="converged", max_iterations=600)
     k = np.arange(601)
     w, d, c = np.full(601, 0.9), np.full(601, 0.01), np.full(601, 0.5)
     if still_changing == "windings":

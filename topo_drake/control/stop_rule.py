@@ -9,7 +9,7 @@ Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
 
 - ``paper`` (paper Sec. IV): the windings gained less than ``min_gain`` (max over the curves)
   over the last ``window`` = 200 iterations, so a run takes at least 200 iterations;
-- ``converged``: the grasp has settled: between the two halves of the last ``settle_window``
+- ``converged`` (``--stop-rule converged``): the grasp has settled: between the two halves of the last ``settle_window``
   iterations, the mean of every winding number, of the plane distance d and of the
   collision term c moved by less than ``winding_tolerance`` (turns), ``plane_tolerance`` (m)
   and ``collision_tolerance`` (a contact's chatter averages out, a drift does not); or the
@@ -17,6 +17,11 @@ Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
 
 Both also stop after ``stuck_iterations`` consecutive unusable controller steps and at
 ``max_iterations``.
+
+The paper's rule is the default: the converged rule halves the CPU time per hypothesis and
+links more often on the cup, double torus and toy, but less often on the chair (GLI >= 1.0
+in 19 % of 264 hypotheses against 25 %) and by one hypothesis less on the scissors
+(``benchmarks/grasp.py``), and a default must not trade quality for speed.
 """
 
 from collections import deque
@@ -28,7 +33,7 @@ from topo_drake.constants import PENETRATION_TOLERANCE
 from topo_drake.errors import ParameterError
 
 #: The stop rules by name; the first is the default.
-STOP_RULES = ("converged", "paper")
+STOP_RULES = ("paper", "converged")
 
 
 @dataclass

@@ -30,9 +30,7 @@ def orient_loops(loops, hand, reach_W):
     r = np.asarray(reach_W, float) / np.linalg.norm(reach_W)
 
     def along(vertices) -> float:
-        f = segment_frames(vertices)
-        axes = [start_axis(t, hand) for t in _targets(f)]
-        return float(np.mean(np.asarray(axes) @ r))
+        return float(np.mean(start_axis(segment_frames(vertices), hand) @ r))  # (s,3) axes
 
     out = []
     for loop in loops.loops:
@@ -42,14 +40,6 @@ def orient_loops(loops, hand, reach_W):
             )
         out.append(loop)
     return dataclasses.replace(loops, loops=out)
-
-
-def _targets(frames):
-    from types import SimpleNamespace
-
-    return [
-        SimpleNamespace(M=m, T=t, V1=a, V2=b) for m, t, a, b in zip(frames.M, frames.T, frames.V1, frames.V2)
-    ]
 
 
 def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03, raise_by: float = 0.0):

@@ -220,14 +220,15 @@ class Hand:
             frame = plant.GetFrameByName(parent, instance)
             plant.AddFrame(FixedOffsetFrame(name, frame, RigidTransform(np.asarray(p_PF, dtype=float))))
 
-    def squeezed(self, u, angle: float, length: float) -> np.ndarray:
+    def squeezed(self, u, angle: float, length: float, clip: bool = True) -> np.ndarray:
         """u (nu,) with every closing coordinate moved further towards closed by ``angle``
-        (rad, a "rad" coordinate) or ``length`` (m, an "m" coordinate), clipped to the limits:
-        the set-point that presses the fingers on what they closed around."""
+        (rad, a "rad" coordinate) or ``length`` (m, an "m" coordinate), clipped to the limits
+        of u unless ``clip`` is False: the set-point that presses the fingers on what they
+        closed around."""
         out = self.check_u(u).copy()
         for k, sign in zip(self.closing_u, self.closing_signs):
             out[k] += sign * (length if self.u_units[k] == "m" else angle)
-        return np.clip(out, self.u_lower, self.u_upper)
+        return np.clip(out, self.u_lower, self.u_upper) if clip else out
 
     @property
     def nu(self) -> int:

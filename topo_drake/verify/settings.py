@@ -155,11 +155,7 @@ def finger_targets(hand, u, settings: PhysicsSettings | None = None) -> np.ndarr
     coordinates, towards closing: ``hand.closing_signs`` where the hand has them), clipped to
     the joint limits. u: (nu,) final auto-grasp coordinates (the hand's units)."""
     s = settings or PhysicsSettings()
-    uu = hand.check_u(u).copy()
-    signs = getattr(hand, "closing_signs", None) or (1.0,) * len(hand.closing_u)
-    units = getattr(hand, "u_units", None) or ("rad",) * hand.nu
-    for k, sign in zip(hand.closing_u, signs):
-        uu[k] += sign * (s.squeeze_length if units[k] == "m" else s.squeeze)
+    uu = hand.squeezed(u, s.squeeze, s.squeeze_length, clip=False)  # clipped per joint below
     return np.clip(hand.coupling @ uu, hand.joint_lower, hand.joint_upper)
 
 

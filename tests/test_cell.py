@@ -102,6 +102,28 @@ def test_squeeze_presses_towards_closed_in_each_hands_units():
     np.testing.assert_allclose(barrett.squeezed(barrett.u_upper, 0.3, 0.005), barrett.u_upper)
 
 
+def test_gripper_set_points_stay_past_the_stop_and_the_barrett_is_clipped():
+    """The WSG squeezed 50 mm past a 10 mm grasp: each finger's set-point lies 20 mm past its
+    closed stop (left +20 mm, right -20 mm: the joints' own signs), so that PD x travel left
+    presses on a thin bar (up to the effort limit); at u within the limits it is the joint
+    positions. The Barrett's set-points are its joint positions clipped as before."""
+    from topo_drake.cell.execute import set_points
+    from topo_drake.hands import get_hand
+
+    barrett, wsg = get_hand("barrett"), get_hand("wsg")
+    u = wsg.squeezed([0.01], 0.3, 0.05, clip=False)
+    np.testing.assert_allclose(u, [-0.04])
+    q = dict(zip(wsg.joint_names, set_points(wsg, u)))
+    assert q == {
+        "left_finger_sliding_joint": pytest.approx(0.02),
+        "right_finger_sliding_joint": pytest.approx(-0.02),
+    }
+    np.testing.assert_allclose(set_points(wsg, [0.03]), wsg.joint_positions([0.03]))
+    over = barrett.squeezed(barrett.u_upper, 0.3, 0.005, clip=False)
+    assert np.all(over[list(barrett.closing_u)] > barrett.u_upper[list(barrett.closing_u)])
+    np.testing.assert_allclose(set_points(barrett, over), barrett.joint_positions(barrett.u_upper))
+
+
 @pytest.mark.parametrize("reach", [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
 def test_loops_are_oriented_so_the_gripper_starts_on_the_arms_side(reach):
     """A circle in the x-z plane (normal +-y): for the WSG (start axis V2 = T x V1, the

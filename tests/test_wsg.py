@@ -369,6 +369,113 @@ def test_auto_grasp_closes_the_opening_onto_a_block():
     assert math.isfinite(system.signed_distance(g.q, 0.01).min_distance)
 
 
+def _pads_x(system, q):
+    """Palm-frame x (m) of the inner faces of the left and right tip pads at q."""
+    from topo_drake.hands.wsg import PAD_INSET
+
+    scene = system.scene
+    scene.set_positions(q)
+    plant, ctx = scene.plant, scene.plant_context
+    X_PW = plant.EvalBodyPoseInWorld(ctx, scene.palm).inverse()
+    out = []
+    for name, inward in (("left_finger", 1.0), ("right_finger", -1.0)):
+        X_PF = X_PW @ plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(name, scene.hand_instance))
+        out.append(X_PF.translation()[0] + inward * PAD_INSET)
+    return out
+
+
+@pytest.mark.parametrize("offset", [0.012, -0.02])
+def test_parallel_closing_centres_the_palm_on_an_off_centre_block(offset):
+    """A 40 mm block off the gripper's centre line by ``offset`` along the closing axis: the
+    finger on its side touches first; the palm then follows that finger (which stays put)
+    while the other closes, so the palm moved by ``offset`` along x (and nowhere else) and
+    both pads end on the block's faces, 20 mm either side of the palm's centre line plus the
+    contact band."""
+    import trimesh
+
+    from topo_drake.autograsp import auto_grasp
+    from topo_drake.constants import CONTACT_DISTANCE as CONTACT
+    from topo_drake.control.diagram import GraspDiagram
+
+    _sdf_root()
+    block = trimesh.creation.box(extents=[0.04, 0.08, 0.03])
+    block.apply_translation([offset, 0.125, 0.0])
+    system = GraspDiagram(block, hand="wsg")
+    g = auto_grasp(system, system.scene.q_from(RigidTransform(), [0.09]))
+    pose, u = system.scene.pose_u_from(g.q)
+    assert g.fingers == {"opening": "contact"}
+    np.testing.assert_allclose(g.shift, [offset, 0.0, 0.0], atol=2e-4)  # after the forward move
+    left, right = _pads_x(system, g.q)
+    assert left == pytest.approx(-0.02 - CONTACT, abs=2e-4)
+    assert right == pytest.approx(0.02 + CONTACT, abs=2e-4)
+    assert u[0] + 0.005 == pytest.approx(0.04 + 2 * CONTACT, abs=2e-4)
+
+
+def test_a_contact_the_closing_does_not_drive_closer_does_not_stop_it():
+    """The fingers' flanks rest on a plate (within the contact band, normal along the palm's
+    z, across the closing direction) under a 40 mm block: the paper's rule stops at once
+    ("contact at start"), the gripper's rule closes onto the block as if the plate were not
+    there."""
+    import dataclasses
+
+    import trimesh
+
+    from topo_drake.autograsp import auto_grasp
+    from topo_drake.collision import ConvexDecomposition
+    from topo_drake.constants import CONTACT_DISTANCE as CONTACT
+    from topo_drake.control.diagram import GraspDiagram
+    from topo_drake.hands.wsg import FINGER_HALF_LENGTH, FINGER_JOINT_Y
+
+    _sdf_root()
+    block = trimesh.creation.box(extents=[0.04, 0.02, 0.02])
+    block.apply_translation([0.0, FINGER_JOINT_Y + FINGER_HALF_LENGTH - 0.01, 0.0])
+    plate = trimesh.creation.box(extents=[0.2, 0.08, 0.004])  # from y = 40 mm, clear of the palm
+    plate.apply_translation([0.0, 0.08, -0.011 - 0.0005 - 0.002])  # 0.5 mm under the side pads
+    scene_mesh = trimesh.util.concatenate([block, plate])
+    pieces = ConvexDecomposition(
+        [np.asarray(block.vertices), np.asarray(plate.vertices)], "block+plate", {}, 0.0
+    )
+    system = GraspDiagram(scene_mesh, hand="wsg", decomposition=pieces)
+    q = system.scene.q_from(RigidTransform(), [0.09])
+    assert system.signed_distance(q, 0.01).min_distance == pytest.approx(0.0005, abs=1e-4)
+    g = auto_grasp(system, q)
+    assert g.fingers == {"opening": "contact"} and g.travel == 0.0
+    left, right = _pads_x(system, g.q)
+    assert (left, right) == (
+        pytest.approx(-0.02 - CONTACT, abs=2e-4),
+        pytest.approx(0.02 + CONTACT, abs=2e-4),
+    )
+    each = GraspDiagram(
+        scene_mesh, hand=dataclasses.replace(system.hand, closing_rule="each"), decomposition=pieces
+    )
+    assert auto_grasp(each, q).fingers == {"opening": "contact at start"}
+
+
+def test_parallel_closing_keeps_the_first_contact_when_nothing_is_on_the_other_side():
+    """A 3 mm plate, thinner than the 5 mm the pads leave when closed: the right finger
+    touches it, the palm follows, the left finger reaches the closed stop without touching:
+    the grasp keeps the first contact (palm not moved sideways, the right finger in the
+    contact band of the plate, the left one clear of it)."""
+    import trimesh
+
+    from topo_drake.autograsp import auto_grasp
+    from topo_drake.constants import CONTACT_DISTANCE as CONTACT
+    from topo_drake.control.diagram import GraspDiagram
+    from topo_drake.hands.wsg import FINGER_HALF_LENGTH, FINGER_JOINT_Y
+
+    _sdf_root()
+    plate = trimesh.creation.box(extents=[0.003, 0.02, 0.02])
+    plate.apply_translation([0.02, FINGER_JOINT_Y + FINGER_HALF_LENGTH - 0.01, 0.0])
+    system = GraspDiagram(plate, hand="wsg")
+    g = auto_grasp(system, system.scene.q_from(RigidTransform(), [0.09]))
+    assert g.fingers == {"opening": "contact (one finger)"}
+    np.testing.assert_allclose(g.shift, 0.0, atol=1e-12)
+    sd = system.signed_distance(g.q, 0.05)
+    near = {link: sd.distances[i] for link, i in sd.per_link().items()}
+    assert 0.0 <= near["right_finger"] < CONTACT + 5e-5  # the bisection's last free value
+    assert near["left_finger"] > 0.01
+
+
 def test_bar_centred_moves_m_to_the_middle_of_the_bar():
     """A 12 mm bar (a box) with M_i on its inner face: M_i moves 6 mm along -V_i1; with no
     bar within reach (M_i in free space), the target is unchanged."""

@@ -28,7 +28,7 @@ class PickPlan:
     """The arm's timed segments (Drake trajectories of the 7 joints, each starting at its own
     time 0) in order, and the hand's coordinates: u_open (nu,) during the approach, u_grasp
     (nu,) the auto-grasp configuration, u_squeeze (nu,) the set-point pressed past it
-    (``Hand.squeezed``).
+    (``Hand.squeezed`` unclipped; ``set_points`` turns it into joint set-points).
     close_after: index of the segment after which the hand closes (the straight approach)."""
 
     segments: list
@@ -51,6 +51,20 @@ class PickPlan:
                 t += self.close_seconds + self.squeeze_seconds
         out.append(t + self.hold)
         return out
+
+
+def set_points(hand, u) -> np.ndarray:
+    """PD set-points (nj,) of the hand's joints for u (nu,): a coordinate in radians is clipped
+    to its limits and the joints it drives to theirs (``Hand.joint_positions``); a coordinate
+    that is a length (a gripper's opening, m) is not, nor the joints it drives, so that a
+    squeeze past closed stays a set-point beyond the finger's stop: each finger then presses
+    with its PD stiffness times the travel left, up to the actuator's effort limit (the
+    gripper's grip force), whatever the width it closed on."""
+    u = hand.check_u(u)
+    length = np.array([unit == "m" for unit in hand.u_units])
+    q = hand.coupling @ np.where(length, u, np.clip(u, hand.u_lower, hand.u_upper))
+    free = (hand.coupling[:, length] != 0).any(axis=1)
+    return np.where(free, q, np.clip(q, hand.joint_lower, hand.joint_upper))
 
 
 class PickCommand(LeafSystem):
@@ -95,7 +109,7 @@ class PickCommand(LeafSystem):
 
     def _hand(self, context, output):
         u, du = self.u_at(context.get_time())
-        q = self.hand.joint_positions(u)[self.perm]
+        q = set_points(self.hand, u)[self.perm]
         v = (self.hand.coupling @ du)[self.perm]
         output.SetFromVector(np.concatenate([q, v]))
 

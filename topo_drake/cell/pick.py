@@ -320,7 +320,7 @@ def pick(
             segments,
             u_open,
             np.asarray(a.u),
-            hand.squeezed(a.u, physics.contact.squeeze, physics.contact.squeeze_length),
+            hand.squeezed(a.u, physics.contact.squeeze, physics.contact.squeeze_length, clip=False),
             1,
             sc.execution.close_seconds,
             sc.execution.squeeze_seconds,

@@ -88,6 +88,12 @@ class Hand:
             of other starts of the approach planner (default 0.5, the paper's).
         pregrasp_standoffs: palm centre to M_i (m) along the approach axis of the approach
             planner's pre-grasp poses, in preference order (keyword-only, no default).
+        closing_rule: how auto-grasp closes the hand (``topo_drake.autograsp``): "each"
+            (default, the paper's: each closing coordinate in turn until one of its links
+            touches) or "parallel" (a parallel gripper: the fingers close together until one
+            is blocked by a contact the closing drives closer, then the palm follows that
+            finger while the other closes until it is blocked too: the bar pinched between
+            them).
         closing_step: auto-grasp's coarse step of a closing coordinate, in that coordinate's
             unit (rad or m; keyword-only, no default); bisection refines it.
         grasp_travel: auto-grasp's farthest move along the approach axis to contact (m,
@@ -128,6 +134,7 @@ class Hand:
     closed_curves: bool = False
     centre_on_bar: bool = False
     start_axis: str = "V1"
+    closing_rule: str = "each"
     start_distance: float = 0.5
     pregrasp_standoffs: tuple[float, ...] = field(kw_only=True)
     closing_step: float = field(kw_only=True)
@@ -179,6 +186,10 @@ class Hand:
             raise ParameterError(
                 f"hand '{self.name}': pregrasp_standoffs must be positive distances, "
                 f"got {self.pregrasp_standoffs}"
+            )
+        if self.closing_rule not in ("each", "parallel"):
+            raise ParameterError(
+                f"hand '{self.name}': closing_rule must be 'each' or 'parallel', got {self.closing_rule!r}"
             )
         if self.start_axis not in ("V1", "V2"):
             raise ParameterError(
@@ -281,6 +292,7 @@ class Hand:
             "closed_curves": self.closed_curves,
             "centre_on_bar": self.centre_on_bar,
             "start_axis": self.start_axis,
+            "closing_rule": self.closing_rule,
             "start_distance": self.start_distance,
             "pregrasp_standoffs": list(self.pregrasp_standoffs),
             "max_loop_diameter": self.max_loop_diameter,

@@ -114,6 +114,7 @@ def wsg_hand() -> Hand:
         closed_curves=True,
         centre_on_bar=True,
         start_axis="V2",
+        closing_rule="parallel",
         pregrasp_standoffs=PREGRASP_STANDOFFS,
         closing_step=CLOSING_STEP,
     )

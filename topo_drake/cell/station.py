@@ -58,11 +58,11 @@ OBJECT = "object"
 
 #: Squeeze (rad) of the closing coordinates past the auto-grasp configuration in the cell.
 SQUEEZE = 0.3
-#: The same for a closing coordinate that is a length (a gripper's opening, m): more than
-#: the opening a gripper's hypotheses keep (the WSG 50's 40 mm pre-shape, which auto-grasp
-#: often leaves open around a bar), so that the fingers close until they press on what is
-#: between them, with the PD force (2000 N/m x the remaining travel) capped by the
-#: actuator's effort limit (80 N for the WSG 50).
+#: The same for a closing coordinate that is a length (a gripper's opening, m): the set-point
+#: lies this far past the grasp's opening, past the finger's stop on a bar thinner than that
+#: (``execute.set_points`` keeps it there), so that each finger presses with the PD force
+#: (2000 N/m x the remaining travel, 25 mm or more per finger) capped by the actuator's effort
+#: limit (80 N for the WSG 50), whatever the width it closed on.
 SQUEEZE_LENGTH = 0.05
 
 

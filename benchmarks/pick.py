@@ -4,7 +4,8 @@ For every object and seed, one pick with the default options (one view, 3 attemp
 object in the seed's stable pose on the table, camera -> loops -> hand hypotheses ->
 reachability -> OMPL/Toppra -> execution in physics. Success: the object ends >= 15 cm above
 its start and in the hand. Reported per object: picks that lifted the object (for the cup
-also how many by its handle: the grasped loop lies outside the cup's body), the median seconds of every
+also how many through a hole: the grasped loop threads one of the object's holes, which for the
+cup is its handle), the median seconds of every
 stage and of the whole pick, and the slowest pick (target: <= 60 s of wall time on 2 cores). The
 machine's load average is printed with the results, since the stage times scale with it.
 
@@ -34,18 +35,24 @@ def _seeds(text: str) -> list[int]:
     return [int(x) for x in text.split(",")]
 
 
-def by_handle(result) -> bool | None:
-    """Whether the cup was lifted by a loop round its handle: the loop's vertices, in the cup's
-    own frame (handle on +x, body radius ``objects.shapes.CUP["radius"]``), lie outside the body."""
-    from topo_drake.objects.shapes import CUP
+def through_hole(result, name: str, scale: float) -> bool | None:
+    """Whether a successful pick held the object by a hole: the grasped loop, taken into the
+    object's own frame, threads one of the object's holes by the threading-curve oracle
+    (``holes.hole_curves``, scaled like the mesh). For the cup, whose one hole is its handle,
+    this is "picked by its handle". None for a failed pick or an object without curves."""
+    from topo_drake.holes import hole_curves, threaded_holes
     from topo_drake.poses import as_pose
 
     if not result.success:
         return None
+    try:
+        curves = [np.asarray(c) * scale for c in hole_curves(name)]
+    except Exception:  # a mesh file or an object without threading curves
+        return None
     loop = np.asarray(result.loops[result.attempts[result.picked].loop]["vertices"])
     X_OW = as_pose(result.object_pose).inverse()
     local = loop @ X_OW.rotation().matrix().T + X_OW.translation()
-    return bool(np.median(local[:, 0]) > CUP["radius"])
+    return bool(threaded_holes(local, curves))
 
 
 def main() -> None:
@@ -85,6 +92,7 @@ def main() -> None:
                     "success": r.success,
                     **r.counts(),
                     "seconds": r.seconds,
+                    "through_hole": through_hole(r, name, scale),
                     "error": "",
                 }
             except TopoDrakeError as exc:
@@ -100,7 +108,7 @@ def main() -> None:
             records.append(rec)
             print(
                 json.dumps(
-                    {k: rec[k] for k in ("object", "seed", "success", "error", "load")}
+                    {k: rec.get(k) for k in ("object", "seed", "success", "through_hole", "error", "load")}
                     | {"total_s": round(rec["seconds"]["total"], 1)}
                 ),
                 flush=True,
@@ -109,6 +117,7 @@ def main() -> None:
             "object": spec,
             "picks": len(per),
             "lifted": sum(r["success"] for r in per),
+            "through a hole": sum(bool(r.get("through_hole")) for r in per),
             "errors": sum(bool(r["error"]) for r in per),
         }
         for s in (*STAGES, "total"):

@@ -98,7 +98,8 @@ def cmd_pick(args) -> int:
     if not args.quiet:
         print(
             f"{result.object}: seed {result.seed}, {result.cloud['points']} points from "
-            f"{', '.join(result.views)}, {len(result.loops)} loops"
+            f"{', '.join(result.views)}, {len(result.loops)} loops, "
+            f"{sum(bool(lp['graspable']) for lp in result.loops)} graspable"
         )
         print(format_table(pick_rows(result)))
         if result.success:

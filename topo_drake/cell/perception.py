@@ -69,17 +69,46 @@ def depth_to_points(depth: np.ndarray, intrinsics, X_WC) -> np.ndarray:
     return p_C @ M[:, :3].T + M[:, 3]
 
 
-def render_points(station, context, views: int) -> tuple[np.ndarray, list[str]]:
-    """Fused world points (N,3) of the first ``views`` cameras of a built station."""
-    clouds, names = [], []
+def render_views(station, context, views: int) -> list:
+    """The depth images of the first ``views`` cameras of a built station, with their
+    intrinsics and poses (``see_through.DepthView``)."""
+    from topo_drake.cell.see_through import DepthView
+
+    out = []
     for config in station.cameras[:views]:
         sensor = station.diagram.GetSubsystemByName(f"rgbd_sensor_{config.name}")
         image = sensor.GetOutputPort("depth_image_32f").Eval(sensor.GetMyContextFromRoot(context))
         _, depth_camera = config.MakeCameras()
         intr = depth_camera.core().intrinsics()
-        clouds.append(depth_to_points(np.array(image.data), intr, camera_pose(config)))
-        names.append(config.name)
-    return np.vstack(clouds), names
+        depth = np.array(image.data, np.float64).reshape(intr.height(), intr.width())
+        out.append(
+            DepthView(
+                config.name,
+                depth,
+                intr.focal_x(),
+                intr.focal_y(),
+                intr.center_x(),
+                intr.center_y(),
+                camera_pose(config).GetAsMatrix4(),
+            )
+        )
+    return out
+
+
+def view_points(view) -> np.ndarray:
+    """World points (N,3) of a ``DepthView``'s finite pixels (``depth_to_points``)."""
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import CameraInfo
+
+    h, w = view.depth.shape
+    info = CameraInfo(w, h, view.fx, view.fy, view.cx, view.cy)
+    return depth_to_points(view.depth, info, RigidTransform(view.X_WC))
+
+
+def render_points(station, context, views: int) -> tuple[np.ndarray, list[str]]:
+    """Fused world points (N,3) of the first ``views`` cameras of a built station, and their names."""
+    rendered = render_views(station, context, views)
+    return np.vstack([view_points(v) for v in rendered]), [v.name for v in rendered]
 
 
 def segment_object(points, settings, seed: int = 0) -> Perceived:

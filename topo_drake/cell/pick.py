@@ -2,11 +2,12 @@
 
 1. The object rests in a seeded stable pose on the table (``station.place_object``); the
    station renders depth from the first ``views`` cameras (``perception``).
-2. The loops stage (``topo_drake.topology.find_loops``) runs on the segmented points, and
-   the hand-only grasp pipeline (``topo_drake.grasp.generate_grasp_hypotheses``) on the same
-   points, with the table (a slab under the object, its top the arm's minimum distance above
-   the fitted table plane) added to the collision geometry of the approach planner and the
-   controller.
+2. The loops stage (``topo_drake.topology.find_loops``) runs on the segmented points; a loop
+   that no camera sees through (``see_through``: the rim of a cavity, not a hole) is marked
+   not graspable. The hand-only grasp pipeline (``topo_drake.grasp.generate_grasp_hypotheses``)
+   runs on the same points, with the table (a slab under the object, its top the arm's
+   minimum distance above the fitted table plane) added to the collision geometry of the
+   approach planner and the controller.
 3. Every hypothesis, best Gauss linking first, gets inverse kinematics to its pre-grasp
    (the grasp pose moved back ``standoff`` along the approach axis, hand open with the
    hypothesis' spread) and its grasp (``reach.solve_ik``); unreachable ones keep the reason.
@@ -34,14 +35,15 @@ from topo_drake.cell.grasps import (
     table_slab,
 )
 from topo_drake.cell.motion import Clearance, cartesian_path, plan_joint_path, time_parametrize
-from topo_drake.cell.perception import render_points, segment_object, subsample
+from topo_drake.cell.perception import render_views, segment_object, subsample, view_points
 from topo_drake.cell.reach import PlanningModel, solve_ik
 from topo_drake.cell.results import STAGES, Attempt, PickResult
 from topo_drake.cell.scenario import load_cell_scenario
+from topo_drake.cell.see_through import mark_seen_through
 from topo_drake.cell.station import CellPhysics, build_station, place_object
 from topo_drake.collision import ConvexDecomposition, convex_decomposition
 from topo_drake.constants import PENETRATION_TOLERANCE
-from topo_drake.errors import ParameterError, TopoDrakeError
+from topo_drake.errors import NoLoopsError, ParameterError, TopoDrakeError
 from topo_drake.grasp import generate_grasp_hypotheses
 from topo_drake.hands import get_hand
 from topo_drake.planning import configure_ompl_output
@@ -136,7 +138,8 @@ def pick(
     context = station.diagram.CreateDefaultContext()
     t = lap("scene", t)
     bar.stage("perception")
-    raw, names = render_points(station, context, int(views))
+    rendered = render_views(station, context, int(views))
+    raw, names = np.vstack([view_points(v) for v in rendered]), [v.name for v in rendered]
     seen = segment_object(raw, sc.perception, seed)
     seen.views = names
     points = subsample(seen.points, sc.perception.points, seed)
@@ -154,6 +157,14 @@ def pick(
     bar.stage("loops")
     loops = find_loops(points, seed=seed, hand_min_diameter=hand.min_loop_diameter)
     loops = orient_loops(loops, hand, points.mean(axis=0) - shoulder)
+    loops, seen_through = mark_seen_through(loops, rendered, seen.points)
+    rims = [lp for lp, test in zip(loops.loops, seen_through) if test["hole"] is False]
+    if rims and not any(lp.graspable for lp in loops.loops):
+        bar.close()
+        raise NoLoopsError(
+            f"no graspable loop: the camera sees {len(rims)} loop(s) of {name} but through none of "
+            f"them (the rim of a cavity, not a hole); try --views {min(3, len(sc.cameras))}"
+        )
     t = lap("loops", t)
     bar.stage("hypotheses")
     surface = loops.complex.boundary_surface()
@@ -366,8 +377,14 @@ def pick(
         pose_to_list(X_WO),
         seen.to_dict(),
         [
-            {"vertices": lp.vertices.tolist(), "graspable": bool(lp.graspable), "length": float(lp.length)}
-            for lp in loops.loops
+            {
+                "vertices": lp.vertices.tolist(),
+                "graspable": bool(lp.graspable),
+                "reason": lp.reason,
+                "length": float(lp.length),
+                "seen_through": test,
+            }
+            for lp, test in zip(loops.loops, seen_through)
         ],
         found,
         picked is not None,

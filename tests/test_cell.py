@@ -202,11 +202,11 @@ def seen_cup(scenario):
     raw, names = render_points(station, station.diagram.CreateDefaultContext(), 1)
     world_mesh = mesh.copy()
     world_mesh.apply_transform(X_WO.GetAsMatrix4())
-    return raw, segment_object(raw, scenario.perception, 0), world_mesh
+    return raw, segment_object(raw, scenario.perception, 0), world_mesh, station, X_WO
 
 
 def test_perception_removes_the_table(seen_cup, scenario):
-    raw, seen, world_mesh = seen_cup
+    raw, seen, world_mesh, *_ = seen_cup
     # the raw image sees the table: many points on z = 0
     assert np.sum(np.abs(raw[:, 2]) < 1e-3) > 10000
     # the fitted plane is the table top of the scenario (z = 0, normal up)
@@ -222,10 +222,49 @@ def test_perception_removes_the_table(seen_cup, scenario):
 def test_perceived_cloud_is_on_the_mesh_in_the_world_frame(seen_cup):
     import trimesh
 
-    _, seen, world_mesh = seen_cup
+    _, seen, world_mesh, *_ = seen_cup
     assert len(seen.points) > 2000
     _, d, _ = trimesh.proximity.closest_point(world_mesh, seen.points[::3])
     assert d.max() < 0.002
+
+
+def test_the_cups_rim_seen_from_one_side_is_set_aside_and_its_handle_kept(seen_cup, scenario):
+    """Seed 3's view looks into the cup's mouth: the loops stage finds the rim (a persistent loop
+    of the seen surface, which the threading-curve oracle says links no hole of the cup), and
+    the depth image behind it shows the cup's own inside, so it is set aside. A loop round the
+    handle, taken from the oracle's own hole, is seen through."""
+    from scipy.spatial import cKDTree
+
+    from topo_drake.cell.perception import render_views
+    from topo_drake.cell.see_through import mark_seen_through, see_through
+    from topo_drake.holes import hole_curves, linking_numbers
+    from topo_drake.topology import find_loops
+
+    _, seen, _, station, X_WO = seen_cup
+    views = render_views(station, station.diagram.CreateDefaultContext(), 1)
+    loops = find_loops(seen.points[:: max(1, len(seen.points) // 2100)], seed=0)
+    assert loops.loops, "the view's loops"
+    X_OW = X_WO.inverse().GetAsMatrix4()
+    handle = hole_curves("cup")[0]
+    for lp in loops.loops:
+        assert linking_numbers(lp.vertices @ X_OW[:3, :3].T + X_OW[:3, 3], [handle]) == [0]
+    marked, tests = mark_seen_through(loops, views, seen.points)
+    assert all(t["hole"] is False for t in tests)
+    assert not any(lp.graspable for lp in marked.loops)
+    # the handle's opening, in the world: the mid-line of the oracle's rectangle, where it
+    # crosses the handle's plane, ringed by a loop just inside the handle's bar
+    from topo_drake.objects.shapes import CUP, CUP_HANDLE_LIFT
+
+    x0 = CUP["radius"] + 0.004
+    x1 = CUP["radius"] + CUP["handle_free_depth"] - 0.004
+    zc = 0.5 * CUP["height"] + CUP_HANDLE_LIFT
+    z0, z1 = zc - 0.5 * CUP["handle_free_height"] + 0.004, zc + 0.5 * CUP["handle_free_height"] - 0.004
+    ring_O = np.array([[x0, 0, z0], [x1, 0, z0], [x1, 0, z1], [x0, 0, z1]])
+    X = X_WO.GetAsMatrix4()
+    ring_W = ring_O @ X[:3, :3].T + X[:3, 3]
+    assert linking_numbers(ring_O, [handle]) in ([1], [-1])
+    test = see_through(ring_W, views, cKDTree(seen.points))
+    assert test["hole"] is True
 
 
 def test_depth_to_points_is_the_pinhole_model():
@@ -370,7 +409,7 @@ def test_pick_usage_errors_are_one_line(capsys):
 
 
 # ----------------------------------------------------------------------------- one full pick
-PICK_SEED = int(os.environ.get("TOPO_DRAKE_PICK_SEED", "0"))
+PICK_SEED = int(os.environ.get("TOPO_DRAKE_PICK_SEED", "9"))
 
 
 @pytest.fixture(scope="module")
@@ -408,6 +447,14 @@ def test_pick_lifts_the_cup(cup_pick):
     assert data["summary"]["hypotheses"] == len(data["attempts"]) > 0
     for a in data["attempts"]:
         assert a["reachable"] or a["reason"]
+    # by its handle: the grasped loop, in the cup's frame, threads the handle by the oracle
+    from topo_drake.holes import hole_curves, linking_numbers
+    from topo_drake.poses import as_pose
+
+    X_OW = as_pose(data["object_pose"]).inverse().GetAsMatrix4()
+    loop = np.asarray(data["loops"][best["loop"]]["vertices"])
+    assert linking_numbers(loop @ X_OW[:3, :3].T + X_OW[:3, 3], hole_curves("cup")) in ([1], [-1])
+    assert data["loops"][best["loop"]]["seen_through"]["hole"] is True
 
 
 def test_pick_recording_opens_in_chromium(cup_pick):

@@ -29,12 +29,14 @@ import numpy as np
 
 from topo_drake.approaches import APPROACHES, approach_start
 from topo_drake.collision import convex_decomposition
-from topo_drake.constants import MAX_SEGMENT_LENGTH, REPORT_DISTANCE
+from topo_drake.constants import MAX_SEGMENT_LENGTH
 from topo_drake.control import CONTROLLERS
 from topo_drake.errors import NoLoopsError, ParameterError
 from topo_drake.hands import get_hand
-from topo_drake.hypotheses import GraspHypothesis, GraspResult, linking_scores, linking_with_every_loop
+from topo_drake.hypotheses import GraspHypothesis, GraspResult, control_and_score, score_with_every_loop
 from topo_drake.ranking import rank_hypotheses
+from topo_drake.retry import DEFAULT_TRIES, RETRY_APPROACHES, check_tries, retry_unlinked
+from topo_drake.smoothing import score_smoothed, smoothed_loops
 from topo_drake.topology import find_loops, segment_frames
 from topo_drake.workers import default_workers, run_in_workers
 
@@ -64,10 +66,20 @@ def segment_seed(seed: int, k: int, i: int) -> int:
 
 
 def grasp_segment(
-    system, loop_vertices, k: int, i: int, target, surface, approach: str, stop_rule=None, seed: int = 0
+    system,
+    loop_vertices,
+    k: int,
+    i: int,
+    target,
+    surface,
+    approach: str,
+    stop_rule=None,
+    seed: int = 0,
+    tries: int = 1,
 ) -> GraspHypothesis:
-    """Procedure 1's body for segment i of loop k: start, approach, control, auto-grasp, score."""
-    from topo_drake.autograsp import auto_grasp  # loads pydrake
+    """Procedure 1's body for segment i of loop k: start, approach, control, auto-grasp, score;
+    with ``tries`` > 1 and an approach that plans (``retry.RETRY_APPROACHES``), a grasp that
+    does not link is tried again from other collision-free starts (``retry.retry_unlinked``)."""
     from topo_drake.planning import initial_configuration  # loads pydrake
     from topo_drake.poses import pose_to_list  # loads pydrake
 
@@ -94,24 +106,16 @@ def grasp_segment(
     if q_control is None:
         hyp.seconds = time.perf_counter() - t0
         return hyp
-    run = system.run(target, q_control, stop_rule)
-    grasp = auto_grasp(system, run.q)
-    pose, u = system.scene.pose_u_from(grasp.q)
-    system.set_q(grasp.q)
-    curves = system.scene.control_curves()
-    gli = linking_scores(curves, loop_vertices, system.hand.closed_curves)
-    sd = system.signed_distance(grasp.q, REPORT_DISTANCE)
+
+    def attempt(q) -> dict:
+        return control_and_score(system, loop_vertices, target, q, stop_rule, w0)
+
     hyp.accepted = True
-    hyp.pose = pose_to_list(pose)
-    hyp.u = [float(x) for x in u]
-    hyp.control_curves = [c.tolist() for c in curves]
-    hyp.gauss_linking = [float(g) for g in gli]
-    hyp.max_gauss_linking = float(np.max(gli))
-    hyp.min_distance = float(min(sd.min_distance, REPORT_DISTANCE))
-    hyp.iterations = run.iterations
-    hyp.stop = run.reason
-    hyp.windings = [float(w) for w in (run.windings[-1] if len(run.windings) else w0)]
-    hyp.autograsp = grasp.to_dict()
+    tries = tries if approach in RETRY_APPROACHES else 1
+    first = attempt(q_control)
+    outcome = retry_unlinked(system, target, hyp, q_control, first, attempt, tries, segment_seed(seed, k, i))
+    for key, value in outcome.items():
+        setattr(hyp, key, value)
     hyp.seconds = time.perf_counter() - t0
     return hyp
 
@@ -133,6 +137,7 @@ def _init_worker(
     verbose=False,
     scenario=None,
     verify=None,
+    tries=1,
 ):
     from topo_drake.control.diagram import GraspDiagram  # loads pydrake
     from topo_drake.planning import configure_ompl_output  # loads pydrake
@@ -153,6 +158,7 @@ def _init_worker(
     _WORKER["loops"] = loops_vertices
     _WORKER["stop_rule"] = stop_rule
     _WORKER["meshcat"] = meshcat
+    _WORKER["tries"] = tries
     if verify is not None:  # the verifier's plant, built once per worker, next to the grasp diagram
         from topo_drake.verify.verifier import init_worker  # only with verify
 
@@ -172,6 +178,7 @@ def _run_item(item):
         approach,
         _WORKER["stop_rule"],
         seed,
+        _WORKER["tries"],
     )
     if _WORKER["meshcat"]:  # show the final grasp (meshcat runs in one process)
         _WORKER["system"].show(hyp)
@@ -258,6 +265,7 @@ def generate_grasp_hypotheses(
     scenario=None,
     verify=None,
     decomposition=None,
+    tries: int = DEFAULT_TRIES,
 ) -> GraspResult:
     """Procedure 1 over every graspable loop and its segments.
 
@@ -284,6 +292,9 @@ def generate_grasp_hypotheses(
             search, hold tests) in the same workers, into ``GraspHypothesis.verification``.
         decomposition: the collision mesh's convex pieces (``ConvexDecomposition``), when the
             caller has them (default: V-HACD of the collision mesh).
+        tries: the most controller runs per hypothesis (``topo_drake.retry``: a grasp that
+            does not link is run again from other collision-free starts; only with the
+            ``rrt`` approach, the paper's ``straight`` runs once).
 
     Returns:
         GraspResult with the accepted hypotheses ranked best first (``topo_drake.ranking``:
@@ -304,6 +315,7 @@ def generate_grasp_hypotheses(
         stop_rule=stop_rule if stop_rule is not None else scenario.stop_rule,
     )
     APPROACHES.check(approach)
+    tries = check_tries(tries)
     CONTROLLERS.check(controller)
     t_all = time.perf_counter()
     points = np.asarray(points, dtype=np.float64)
@@ -341,19 +353,16 @@ def generate_grasp_hypotheses(
         verbose,
         scenario,
         verify,
+        tries,
     )
     t0 = time.perf_counter()
     results = list(_map(items, init, n_workers, progress))
     t_control = time.perf_counter() - t0
     results.sort(key=lambda h: (h.loop, h.segment))
-    every_loop = [lp.vertices for lp in loops_result.loops]
     closed = get_hand(hand).closed_curves
-    for h in results:
-        if h.accepted:
-            curves = [np.asarray(c, dtype=np.float64) for c in h.control_curves]
-            h.gauss_linking_by_loop, h.max_gauss_linking_any, h.best_loop = linking_with_every_loop(
-                curves, every_loop, closed
-            )
+    score_with_every_loop(results, [lp.vertices for lp in loops_result.loops], closed)
+    smoothed = smoothed_loops(loops_result, chosen, points, mesh)
+    score_smoothed(results, smoothed, closed)
     return GraspResult(
         loops=loops_result,
         hypotheses=rank_hypotheses([h for h in results if h.accepted]),
@@ -368,6 +377,7 @@ def generate_grasp_hypotheses(
             "workers": n_workers,
         },
         scenario=used.to_dict(),
+        smoothed=smoothed,
     )
 
 

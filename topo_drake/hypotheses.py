@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from topo_drake.constants import GLI_THRESHOLDS
+from topo_drake.constants import GLI_LINKED, GLI_THRESHOLDS, REPORT_DISTANCE
 from topo_drake.errors import GeometryError
 from topo_drake.invariants import gauss_linking_many
 from topo_drake.ranking import best_hypothesis, best_summary, check_top
@@ -22,13 +22,18 @@ class GraspHypothesis:
     loop subdivided by ``subdivide_loop``); start_pose and pose [x, y, z, qw, qx, qy, qz] of
     the palm (m); straight_line_accepted: the paper's obstruction test passed at the heuristic
     start; approach_path: the planned waypoints (poses) with ``approach`` "rrt" (the
-    controller starts at the last), start_kind "heuristic" or "sphere", planning_seconds;
+    controller starts at the last; with ``tries`` > 1 the path to the retry start the kept run
+    began at), start_kind "heuristic", "sphere" or "retry", planning_seconds;
     u (nu,) rad; control_curves list of (n_j, 3)
     lists (m); gauss_linking (l,) of each curve with the loop; min_distance (m) hand-object;
     rank: 1 for the best hypothesis of the result (``topo_drake.ranking``; None: not ranked);
     gauss_linking_by_loop (K,): per loop of the object the largest |GLI| of a curve with it,
     max_gauss_linking_any the largest of those and best_loop its loop
-    (``linking_with_every_loop``).
+    (``linking_with_every_loop``); tries: controller runs made (more than 1 when the grasp
+    did not link and was tried again from other starts, ``topo_drake.retry``) and
+    tries_gauss_linking each run's GLI with the loop (the hypothesis is the first that links,
+    else the largest); gauss_linking_smoothed: the largest GLI of a curve with the smoothed
+    target loop (``topo_drake.smoothing``; NaN when its smoothing was not kept).
     """
 
     loop: int
@@ -58,6 +63,9 @@ class GraspHypothesis:
     gauss_linking_by_loop: list = field(default_factory=list)
     max_gauss_linking_any: float = float("nan")
     best_loop: int | None = None
+    tries: int = 1
+    tries_gauss_linking: list = field(default_factory=list)
+    gauss_linking_smoothed: float = float("nan")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -83,13 +91,16 @@ class GraspResult:
     input_options: dict = field(default_factory=dict)
     scenario: dict | None = None  # Scenario.to_dict() of the settings the hypotheses were made with
     top: int | None = None
+    smoothed: dict = field(default_factory=dict)  # {loop: smoothing.SmoothedLoop} of the graspable loops
 
     def kept(self) -> list[GraspHypothesis]:
         """The hypotheses the JSON lists: the first ``top`` (all when None)."""
         return self.hypotheses if self.top is None else self.hypotheses[: check_top(self.top)]
 
     def summary(self) -> dict:
-        """Counts of the paper's Fig. 7/9: starts generated/rejected, hypotheses, GLI shares."""
+        """Counts of the paper's Fig. 7/9: starts generated/rejected, hypotheses, GLI shares;
+        ``retried``: hypotheses run more than once (``topo_drake.retry``), ``mean_tries``;
+        ``gli_smoothed>=1.0``: the share linking the smoothed target loop."""
         g = np.array([h.max_gauss_linking for h in self.hypotheses], dtype=float)
         n = len(g)
         graspable = [k for k, lp in enumerate(self.loops.loops) if lp.graspable]
@@ -106,6 +117,11 @@ class GraspResult:
         for t in GLI_THRESHOLDS:
             out[f"gli>={t}"] = float(np.mean(g >= t)) if n else 0.0
         out["median_gli"] = float(np.median(g)) if n else float("nan")
+        smooth = np.array([h.gauss_linking_smoothed for h in self.hypotheses], dtype=float)
+        out["gli_smoothed>=1.0"] = float(np.mean(smooth >= GLI_LINKED)) if n else 0.0
+        tries = np.array([h.tries for h in self.hypotheses], dtype=float)
+        out["retried"] = int(np.sum(tries > 1))
+        out["mean_tries"] = float(tries.mean()) if n else float("nan")
         out["seconds"] = self.seconds.get("total", 0.0)
         out["top"] = self.top
         out["best"] = best_summary(best_hypothesis(self.hypotheses)) if n else None
@@ -125,6 +141,10 @@ class GraspResult:
                 "hypotheses": [h.to_dict() for h in self.kept()],
                 "rejected": [h.to_dict() for h in self.rejected],
                 "summary": self.summary(),
+                "smoothed_loops": [
+                    {"loop": k, "ok": sl.ok, "reason": sl.reason, "vertices": _listed(sl.vertices)}
+                    for k, sl in sorted(self.smoothed.items())
+                ],
             }
         )
         if self.scenario is not None:
@@ -167,3 +187,46 @@ def linking_with_every_loop(curves, loops_vertices, closed: bool = False) -> tup
     per_loop = [float(np.max(np.abs(linking_scores(curves, v, closed)))) for v in loops_vertices]
     best = int(np.argmax(per_loop))
     return per_loop, per_loop[best], best
+
+
+def _listed(a) -> list:
+    return [] if a is None else np.asarray(a, dtype=float).tolist()
+
+
+def score_with_every_loop(hypotheses, loops_vertices, closed: bool = False) -> None:
+    """Set each accepted hypothesis's ``gauss_linking_by_loop``, ``max_gauss_linking_any`` and
+    ``best_loop`` (``linking_with_every_loop`` of its control curves with ``loops_vertices``)."""
+    for h in hypotheses:
+        if h.accepted:
+            curves = [np.asarray(c, dtype=np.float64) for c in h.control_curves]
+            h.gauss_linking_by_loop, h.max_gauss_linking_any, h.best_loop = linking_with_every_loop(
+                curves, loops_vertices, closed
+            )
+
+
+def control_and_score(system, loop_vertices, target, q, stop_rule, w0) -> dict:
+    """One controller run from plant positions q (nq,), auto-grasp and the Gauss linking score
+    with the closed loop ``loop_vertices`` (s, 3) (m): the ``GraspHypothesis`` fields of the
+    final grasp by name (``w0`` (l,): the windings reported when the run logged none)."""
+    from topo_drake.autograsp import auto_grasp  # loads pydrake
+    from topo_drake.poses import pose_to_list  # loads pydrake
+
+    run = system.run(target, q, stop_rule)
+    grasp = auto_grasp(system, run.q)
+    pose, u = system.scene.pose_u_from(grasp.q)
+    system.set_q(grasp.q)
+    curves = system.scene.control_curves()
+    gli = linking_scores(curves, loop_vertices, system.hand.closed_curves)
+    sd = system.signed_distance(grasp.q, REPORT_DISTANCE)
+    return {
+        "pose": pose_to_list(pose),
+        "u": [float(x) for x in u],
+        "control_curves": [c.tolist() for c in curves],
+        "gauss_linking": [float(g) for g in gli],
+        "max_gauss_linking": float(np.max(gli)),
+        "min_distance": float(min(sd.min_distance, REPORT_DISTANCE)),
+        "iterations": run.iterations,
+        "stop": run.reason,
+        "windings": [float(w) for w in (run.windings[-1] if len(run.windings) else w0)],
+        "autograsp": grasp.to_dict(),
+    }

@@ -22,6 +22,7 @@ from topo_drake.hands import get_hand
 from topo_drake.provenance import provenance
 from topo_drake.ranking import RANKED_VERDICTS
 from topo_drake.report import format_table, save_figure, write_json
+from topo_drake.retry import DEFAULT_TRIES
 from topo_drake.verify import command as verify_cmd
 from topo_drake.verify.command import add_verify_options
 
@@ -41,6 +42,14 @@ def add_grasp_parser(sub, parents) -> None:
     add_input_arguments(p)
     add_loops_arguments(p)
     add_grasp_arguments(p)
+    p.add_argument(
+        "--tries",
+        type=positive_int,
+        default=DEFAULT_TRIES,
+        metavar="N",
+        help=f"controller runs per hypothesis at most: a grasp that does not link (GLI < 1) is run "
+        f"again from other collision-free starts (rrt approach only; default {DEFAULT_TRIES}, 1: no retry)",
+    )
     add_verify_options(p, flag=True)
     p.add_argument(
         "--scenario",
@@ -102,6 +111,7 @@ def grasp_summary_rows(result) -> list[dict]:
             "hypotheses": s["hypotheses"],
             **{f"GLI>={t}": f"{100 * s[f'gli>={t}']:.0f} %" for t in GLI_THRESHOLDS},
             "median GLI": s["median_gli"],
+            "retried (mean tries)": f"{s['retried']} ({s['mean_tries']:.2f})" if s["hypotheses"] else "-",
             "time (s)": s["seconds"],
             **shown,
         }
@@ -174,6 +184,7 @@ def _grasp(args, tx) -> int:
         verbose=args.verbose > 0,
         verify=verify_cmd.options_from_args(args) if args.verify else None,
         scenario=scenario,
+        tries=args.tries,
         **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}),
     )
     result.input_options = verify_cmd.input_options(args, result_loops, hand.name, args.scenario)

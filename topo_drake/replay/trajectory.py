@@ -184,6 +184,9 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None) -> 
             candidates = [np.asarray(goal_q, dtype=np.float64)]
         else:  # the planner's q at the last waypoint: quaternion normalised, either sign
             candidates = _pose_q_candidates(scene, path[-1], hand.open_u)
+            q0, _ = initial_configuration(system, target)
+            if np.allclose(pose_to_list(scene.pose_u_from(q0)[0]), path[-1], atol=1e-9):
+                candidates.insert(0, q0)  # a retry from the paper's start: q0 exactly
         frames += [start] + approach
         phases += ["start"] + ["approach"] * len(approach)
     else:

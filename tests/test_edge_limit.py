@@ -1,6 +1,6 @@
 """The solid regime of the automatic edge limit, against independent computations.
 
-* ``outside_levels`` (pointer jumping on the dual spanning tree) against scipy's connected
+* ``outside_levels`` (a walk down the dual spanning tree) against scipy's connected
   components of the complement of the complex at several limits.
 * On a densely sampled torus, a fixed limit in the thickened-surface regime has two loops:
   the hole (linking its threading curve) and the tube's meridian (linking the tube's core

@@ -119,15 +119,26 @@ def test_persistence_alive_counts_equal_betti_curve():
     assert [int(P.alive(L).sum()) for L in Ls] == bc.b1.tolist()
 
 
-def test_large_problem_reduction_path_gives_the_same_pairs(monkeypatch):
-    import topo_drake.topology.persistence as H
-
-    ref = h1_persistence(DelaunayFiltration(CLOUDS[4]))
-    monkeypatch.setattr(H, "_BITSET_MAX_ROWS", 0)  # force sets ...
-    monkeypatch.setattr(H, "_SET_TO_BITS", 2)  # ... that switch to bit sets early
-    P = h1_persistence(DelaunayFiltration(CLOUDS[4]))
-    assert np.array_equal(P.births, ref.births) and np.array_equal(P.deaths, ref.deaths)
-    assert len(P.births) > 10
+def test_h1_persistence_of_a_uniform_blob_equals_gudhi():
+    """A uniform blob: many classes, long reductions (most columns are not apparent pairs)."""
+    f = DelaunayFiltration(np.random.default_rng(7).uniform(-0.05, 0.05, (600, 3)))
+    st = gudhi.SimplexTree()
+    for v in range(f.n_points):
+        st.insert([v], 0.0)
+    for arr, val in (
+        (f.edges, f.edge_length),
+        (f.triangles, f.triangle_value),
+        (f.tetrahedra, f.tetrahedron_value),
+    ):
+        for s, x in zip(arr.tolist(), val.tolist()):
+            st.insert(s, x)
+    st.make_filtration_non_decreasing()
+    st.compute_persistence(homology_coeff_field=2)
+    ref = np.array(sorted((b, d) for b, d in st.persistence_intervals_in_dimension(1) if d > b))
+    P = h1_persistence(f)
+    assert len(ref) > 50
+    assert np.allclose(np.array(sorted(zip(P.births, P.deaths))), ref)
+    assert np.count_nonzero(f._reduction.start >= 0) > 50  # many columns were reduced
 
 
 def _check_annotation(cx):
@@ -143,16 +154,8 @@ def _check_annotation(cx):
     return a
 
 
-@pytest.mark.parametrize("large", [False, True])
-def test_annotation_of_many_classes_on_both_reduction_paths(monkeypatch, large):
-    """More than 64 classes (several words per edge) give a valid annotation, with the reduced
-    columns kept as small bit sets, or (large problems) as sets and big bit sets."""
-    import topo_drake.topology.persistence as H
-
-    if large:
-        monkeypatch.setattr(H, "_BITSET_MAX_ROWS", 0)
-        monkeypatch.setattr(H, "_SET_TO_BITS", 2)
-        monkeypatch.setattr(H, "_ANNOTATION_CHUNK", 7)  # several passes of the pivot-row loop
+def test_annotation_of_many_classes():
+    """More than 64 classes (several words per edge) give a valid annotation."""
     f = DelaunayFiltration(np.random.default_rng(7).uniform(-0.05, 0.05, (1500, 3)))
     bc = betti_curve(f)
     widest = bc.limits[int(np.argmax(bc.b1))]

@@ -15,7 +15,7 @@ filtration (the tetrahedra plus the outside, joined by triangles): the tetrahedr
 connected to the outside at limit L exactly when the path from X to the outside in the
 maximum spanning tree of the dual graph (the dual forest of ``homology.forests``) uses only
 triangles with values > L. The minimum of those values, ``outside_levels``, is computed for
-every tetrahedron at once by pointer jumping along the tree. A class with death d whose
+every tetrahedron at once by one walk down the tree from the outside. A class with death d whose
 killing triangle's tetrahedron has an outside level < d dies inside a void. A hole of the
 object dies where its spanning disk lies: outside the object, connected to the outside.
 
@@ -71,6 +71,7 @@ import numpy as np
 
 from topo_drake.topology.complex import DelaunayFiltration
 from topo_drake.topology.homology import forests
+from topo_drake.topology.kernels import root_path_minimum
 from topo_drake.topology.persistence import h1_persistence
 
 #: An H1 class whose death / birth is below this ratio is *instantaneous*: a Delaunay
@@ -194,28 +195,11 @@ def outside_levels(filtration: DelaunayFiltration) -> np.ndarray:
     cached = getattr(filtration, "_outside_levels", None)
     if cached is not None:
         return cached
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order
-
     f = filtration
     t = len(f.tetrahedra)
     e = np.flatnonzero(forests(f).dual_tree)
-    u = f.triangle_tets[e, 0]
     v = f.triangle_tets[e, 1]
-    v = np.where(v < 0, t, v)
-    tree = coo_matrix((np.ones(len(e)), (u, v)), shape=(t + 1, t + 1)).tocsr()
-    _, pred = breadth_first_order(tree, t, directed=False, return_predecessors=True)
-    level = np.full(t + 1, np.inf)
-    child = np.where(pred[u] == v, u, v)
-    level[child] = f.triangle_value[e]  # value of the tree triangle towards the outside
-    jump = np.where(pred < 0, t, pred)
-    # pointer jumping: after k rounds, level[x] is the minimum over the first 2^k tree steps
-    while True:
-        nxt = jump[jump]
-        np.minimum(level, level[jump], out=level)
-        if np.array_equal(nxt, jump):
-            break
-        jump = nxt
+    level = root_path_minimum(t + 1, t, f.triangle_tets[e, 0], np.where(v < 0, t, v), f.triangle_value[e])
     filtration._outside_levels = level
     return level
 

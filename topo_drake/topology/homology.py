@@ -1,7 +1,7 @@
 """Z/2 homology of filtered Delaunay complexes: spanning forests and Betti numbers.
 
-Two spanning forests carry almost all of the work (both are scipy Kruskal MSTs, computed
-once per point cloud for every edge limit at once):
+Two spanning forests carry almost all of the work (both built by Kruskal's algorithm,
+``kernels.kruskal``, once per point cloud for every edge limit at once):
 
 * the *primal* minimum spanning tree of the Delaunay edges (weights = lengths). At an edge
   limit L its edges <= L span every component of the complex, so b0(L) = N - #tree edges <= L.
@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex, sort_keys
+from topo_drake.topology.kernels import kruskal
 
 
 # ----------------------------------------------------------------------------- forests
@@ -40,23 +41,6 @@ class Forests:
     dual_tree: np.ndarray  # (F,) bool: triangle in the dual forest ("positive" triangle)
 
 
-def _minimum_spanning_forest(n_nodes: int, u: np.ndarray, v: np.ndarray, order: np.ndarray) -> np.ndarray:
-    """Indices of the edges (u, v) in a minimum spanning forest (scipy Kruskal) for the
-    edge order ``order`` (a permutation, smallest first; ties are thus broken by it).
-
-    The weights given to scipy are the ranks 1..m (exact in float64), so the tree's weights
-    name its edges directly: no key look-up is needed.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import minimum_spanning_tree
-
-    rank = np.empty(len(order), dtype=np.float64)
-    rank[order] = np.arange(1, len(order) + 1, dtype=np.float64)
-    g = coo_matrix((rank, (u, v)), shape=(n_nodes, n_nodes)).tocsr()
-    mst = minimum_spanning_tree(g)
-    return order[mst.data.astype(np.int64) - 1]
-
-
 def forests(filtration: DelaunayFiltration) -> Forests:
     """Both spanning forests of ``filtration`` (cached on it)."""
     cached = getattr(filtration, "_forests", None)
@@ -65,8 +49,7 @@ def forests(filtration: DelaunayFiltration) -> Forests:
     f = filtration
     e = f.edges
     order_e = np.argsort(f.edge_length, kind="stable")
-    prim = np.zeros(len(e), dtype=bool)
-    prim[_minimum_spanning_forest(f.n_points, e[:, 0], e[:, 1], order_e)] = True
+    prim = kruskal(f.n_points, e[:, 0].copy(), e[:, 1].copy(), order_e)
 
     t = len(f.tetrahedra)
     tt = f.triangle_tets
@@ -91,8 +74,7 @@ def forests(filtration: DelaunayFiltration) -> Forests:
         order_f = sort_keys(key, len(e))[1]
     idx = order_f[::-1][usable[order_f[::-1]]]  # largest value first: a maximum forest
     dual = np.zeros(len(u), dtype=bool)
-    sub = _minimum_spanning_forest(t + 1, u[idx], v[idx], np.arange(len(idx)))
-    dual[idx[sub]] = True
+    dual[idx[kruskal(t + 1, u[idx], v[idx], np.arange(len(idx)))]] = True
     out = Forests(primal_tree=prim, dual_tree=dual)
     filtration._forests = out
     filtration._orders = (order_e, order_f)

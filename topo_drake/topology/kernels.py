@@ -5,8 +5,9 @@ spanning forests, the column reduction of the persistence matrix, the pass over 
 rows that gives the H1 annotation, and the walk down the dual tree for the outside levels.
 The kernels are compiled for fixed argument types when this module is first imported
 (``cache=True``: numba keeps the machine code beside this file, or in its user cache
-directory / ``NUMBA_CACHE_DIR`` when the package directory is read-only), so no timing of
-the pipeline includes a compilation.
+directory / ``NUMBA_CACHE_DIR`` when the package directory is read-only; with no writable
+directory at all, each process compiles them again), so no timing of the pipeline includes
+a compilation.
 
 Conventions: ids are int64, -1 stands for "none"; rows of a column are kept sorted
 ascending, so a column's pivot (its youngest row) is its last entry.
@@ -17,10 +18,23 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-_JIT = {"nogil": True, "cache": True}
+
+def _jit(signature=None):
+    """``numba.njit`` with the machine code cached on disk; compiled in memory for each process
+    when no cache directory is writable (numba then refuses ``cache=True``)."""
+
+    def decorate(fn):
+        try:
+            return numba.njit(signature, nogil=True, cache=True)(fn)
+        except RuntimeError as exc:
+            if "cannot cache" not in str(exc):
+                raise
+            return numba.njit(signature, nogil=True)(fn)
+
+    return decorate
 
 
-@numba.njit("int64(int64[::1], int64)", **_JIT)
+@_jit("int64(int64[::1], int64)")
 def _find(parent, x):
     """Root of ``x`` in the union-find forest ``parent`` (with path halving)."""
     while parent[x] != x:
@@ -29,7 +43,7 @@ def _find(parent, x):
     return x
 
 
-@numba.njit("boolean[::1](int64, int64[::1], int64[::1], int64[::1])", **_JIT)
+@_jit("boolean[::1](int64, int64[::1], int64[::1], int64[::1])")
 def kruskal(n_nodes, u, v, order):
     """(M,) bool: the edges (u[i], v[i]) (M,) of the spanning forest that Kruskal's algorithm
     builds on ``n_nodes`` nodes when it takes the edges in ``order`` (a permutation of 0..M-1,
@@ -55,7 +69,7 @@ def kruskal(n_nodes, u, v, order):
     return tree
 
 
-@numba.njit(**_JIT)
+@_jit()
 def _grown(a, n, size):
     """A new array of ``size`` entries that starts with ``a[:n]``."""
     out = np.empty(size, dtype=a.dtype)
@@ -64,7 +78,7 @@ def _grown(a, n, size):
     return out
 
 
-@numba.njit(**_JIT)
+@_jit()
 def _push(heap, n, x):
     """Push ``x`` on the binary max-heap ``heap[:n]``; returns the heap (grown if full)."""
     if n == len(heap):
@@ -81,7 +95,7 @@ def _push(heap, n, x):
     return heap
 
 
-@numba.njit(**_JIT)
+@_jit()
 def _pop(heap, n):
     """Remove the top of the max-heap ``heap[:n]`` (n >= 1); the new size is n - 1."""
     n -= 1
@@ -102,10 +116,7 @@ def _pop(heap, n):
     return n
 
 
-@numba.njit(
-    "Tuple((int64[::1], int64[::1], int64[::1]))(int64[::1], int64[:, ::1], int64[::1])",
-    **_JIT,
-)
+@_jit("Tuple((int64[::1], int64[::1], int64[::1]))(int64[::1], int64[:, ::1], int64[::1])")
 def reduce_columns(rest, ent, owner):
     """Standard column reduction (Z/2) of the columns ``rest`` (K,) (in order) of the matrix
     whose column j holds the rows ``ent[j]`` (C,3) (-1 = none). ``owner`` (R,) gives the column
@@ -184,9 +195,8 @@ def reduce_columns(rest, ent, owner):
     return pivots, start, _grown(pool, used, used)
 
 
-@numba.njit(
-    "uint64[:, ::1](int64, int64[::1], int64[::1], int64[::1], int64, int64[:, ::1], int64[::1], int64[::1])",
-    **_JIT,
+@_jit(
+    "uint64[:, ::1](int64, int64[::1], int64[::1], int64[::1], int64, int64[:, ::1], int64[::1], int64[::1])"
 )
 def annotate(n_rows, free, rows, cols, n_words, ent, start, pool):
     """(n_rows, n_words) uint64 H1 annotation of the rows 0..n_rows-1: the free rows ``free``
@@ -216,7 +226,7 @@ def annotate(n_rows, free, rows, cols, n_words, ent, start, pool):
     return vec
 
 
-@numba.njit("float64[::1](int64, int64, int64[::1], int64[::1], float64[::1])", **_JIT)
+@_jit("float64[::1](int64, int64, int64[::1], int64[::1], float64[::1])")
 def root_path_minimum(n, root, u, v, value):
     """(n,) for every node of the forest on ``n`` nodes with edges (u[i], v[i]) of weight
     ``value[i]`` (M,) the minimum edge weight on its path to ``root`` (inf for the root and

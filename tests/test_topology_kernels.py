@@ -20,7 +20,9 @@ def test_kruskal_equals_scipy_minimum_spanning_forest(seed):
     key = np.unique(np.minimum(u, v)[keep] * n + np.maximum(u, v)[keep])  # simple graph
     u, v = key // n, key % n
     w = rng.permutation(len(u)) + 1.0  # distinct weights: the forest is unique
-    tree = kruskal(n, u, v, np.argsort(w))
+    order = np.argsort(w)
+    tree = np.zeros(len(u), dtype=bool)
+    tree[order[kruskal(n, u[order], v[order])]] = True
     mst = minimum_spanning_tree(coo_matrix((w, (u, v)), shape=(n, n)).tocsr()).tocoo()
     ref = {(int(a), int(b)) for a, b in zip(mst.row, mst.col)}
     assert {(int(a), int(b)) for a, b in zip(u[tree], v[tree])} == ref

@@ -19,10 +19,10 @@ built-in objects) roots by farthest-point sampling (first root drawn with
 with roots on the loops found (``refine`` evenly spaced vertices of each). ``check_exact``
 compares with the exact basis.
 
-Candidate generation is vectorized per batch of roots: scipy's Dijkstra gives distances and
-predecessors; the annotation of every tree path comes from pointer jumping (log depth
-rounds of XOR); every edge's candidate length and class at once; per distinct class only the
-shortest candidate is kept. Only the kept loops are walked back through the predecessors.
+Candidate generation per batch of roots: scipy's Dijkstra gives distances and predecessors;
+one compiled pass per tree (``kernels.tree_candidates``) gives the annotation of every tree
+path and every edge's candidate length and class; per distinct class only the shortest
+candidate is kept. Only the kept loops are walked back through the predecessors.
 The refine round's Dijkstra stops at half the longest candidate the greedy chose.
 """
 
@@ -35,6 +35,7 @@ import numpy as np
 from topo_drake.errors import ParameterError
 from topo_drake.topology.complex import DelaunayFiltration, FilteredComplex
 from topo_drake.topology.homology import betti_numbers, words_to_int, z2_insert
+from topo_drake.topology.kernels import tree_candidates
 from topo_drake.topology.persistence import Annotation, annotation
 
 
@@ -91,33 +92,12 @@ def _graph(cx: FilteredComplex, ann: Annotation) -> _Graph:
 
     n = len(cx.points)
     eid = cx.edge_ids
-    u, v = cx.edges[:, 0], cx.edges[:, 1]
+    u, v = np.ascontiguousarray(cx.edges[:, 0]), np.ascontiguousarray(cx.edges[:, 1])
     w = cx.filtration.edge_length[eid]
     g = csr_matrix((np.concatenate([w, w]), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(n, n))
     return _Graph(
         n=n, csr=g, words=ann.words, u=u, v=v, w=w, ew=ann.words[eid], eid=eid, filtration=cx.filtration
     )
-
-
-def _tree_path_annotation(gr: _Graph, pred: np.ndarray) -> np.ndarray:
-    """(k, V, W) XOR of the annotations along the tree path root -> x, by pointer jumping."""
-    k, n = pred.shape
-    nw = gr.words.shape[1]
-    idx = np.arange(n)
-    has = pred >= 0
-    J = np.where(has, pred, idx[None, :])
-    A = np.zeros((k, n, nw), dtype=np.uint64)
-    rr, xx = np.nonzero(has)
-    e = gr.filtration.edge_id(pred[rr, xx], xx)
-    A[rr, xx] = gr.words[e]
-    rows = np.arange(k)[:, None]
-    while True:
-        JJ = J[rows, J]
-        if np.array_equal(JJ, J):
-            break
-        A ^= A[rows, J]
-        J = JJ
-    return A
 
 
 def _candidates(gr: _Graph, roots: np.ndarray, chunk: int = 128, limit: float = np.inf):
@@ -134,16 +114,9 @@ def _candidates(gr: _Graph, roots: np.ndarray, chunk: int = 128, limit: float = 
     for s in range(0, len(roots), chunk):
         rt = roots[s : s + chunk]
         dist, pred = dijkstra(gr.csr, directed=True, indices=rt, return_predecessors=True, limit=limit)
-        P = _tree_path_annotation(gr, pred)
-        cw = P[:, gr.u] ^ P[:, gr.v] ^ gr.ew[None, :, :]
-        nz = cw[:, :, 0] != 0 if cw.shape[2] == 1 else cw.any(axis=2)
-        ri, ei = np.nonzero(nz)  # only candidates with a nonzero class get a length
-        L = dist[ri, gr.u[ei]] + gr.w[ei] + dist[ri, gr.v[ei]]
-        fin = np.isfinite(L)
-        if not fin.all():
-            ri, ei, L = ri[fin], ei[fin], L[fin]
+        pred = pred.astype(np.int64)
+        ri, ei, L, Wd = tree_candidates(pred, dist, gr.u, gr.v, gr.w, gr.ew, gr.filtration.edge_keys, gr.words)
         if len(ri):
-            Wd = cw[ri, ei]
             sel = _shortest_per_class(L, Wd)
             out_len.append(L[sel])
             out_w.append(Wd[sel])

@@ -6,9 +6,10 @@ complex at an edge limit ``max_edge`` keeps exactly the simplices whose every ed
 <= ``max_edge`` (the paper removes everything with an edge longer than 4 cm). All vertices
 are always kept. A kept triangle or edge may be a face of no kept tetrahedron.
 
-Everything is vectorized: edges come from one sort of the integer keys of the six edges
-of every tetrahedron, triangles from qhull's neighbour table (a face is listed once,
-by the tetrahedron with the smaller index, or by its only tetrahedron on the hull).
+The edges and triangles come from compiled loops over qhull's tetrahedra
+(``kernels.tetrahedra_edges``: each edge found among those of its smaller vertex;
+``kernels.tetrahedra_faces``: qhull's neighbour table, a face listed once, by the tetrahedron
+with the smaller index, or by its only tetrahedron on the hull).
 """
 
 from __future__ import annotations
@@ -18,14 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from topo_drake.errors import ParameterError, PointCloudError
-
-# local edges of a tetrahedron with sorted vertices (v0 < v1 < v2 < v3)
-_TET_EDGES = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
-# for the face opposite local vertex j: its three vertices and its three local edges,
-# in the order (a,b), (a,c), (b,c) of the sorted triangle (a,b,c)
-_FACE_VERTS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
-_FACE_EDGES = np.array([[3, 4, 5], [1, 2, 5], [0, 2, 4], [0, 1, 3]])
-
+from topo_drake.topology.kernels import tetrahedra_edges, tetrahedra_faces
 
 #: From this many points on, the points are spatially sorted before qhull.
 SPATIAL_SORT_MIN = 10000
@@ -105,39 +99,17 @@ class DelaunayFiltration:
             raise PointCloudError(
                 f"Delaunay tetrahedralization failed (points flat or degenerate?): {first}"
             ) from None
-        simp = dt.simplices.astype(np.int64)
+        simp = np.ascontiguousarray(dt.simplices, dtype=np.int64)
         if perm is not None:
             simp = perm[simp]
-        nbr = dt.neighbors.astype(np.int64)
-        order = np.argsort(simp, axis=1)
-        tets = np.take_along_axis(simp, order, axis=1)
-        nbr = np.take_along_axis(nbr, order, axis=1)
-        self.tetrahedra = tets
-        t = len(tets)
-
-        # edges: unique integer keys of the 6 edges of every tetrahedron
-        keys = tets[:, _TET_EDGES[:, 0]] * n + tets[:, _TET_EDGES[:, 1]]
-        flat = keys.ravel()
-        sk, order_k = sort_keys(flat, n * n)
-        new = np.empty(len(sk), dtype=bool)
-        new[0] = True
-        np.not_equal(sk[1:], sk[:-1], out=new[1:])
-        ukeys = sk[new]
-        inv = np.empty(len(flat), dtype=np.int64)
-        inv[order_k] = np.cumsum(new) - 1
-        self.edge_keys = ukeys
-        self.edges = np.stack([ukeys // n, ukeys % n], axis=1)
-        tet_edges = inv.reshape(t, 6)
+        nbr = np.ascontiguousarray(dt.neighbors, dtype=np.int64)
+        # sorts each tetrahedron's vertices (and its neighbours alike) in place
+        self.edges, self.edge_keys, tet_edges = tetrahedra_edges(simp, nbr, n)
+        self.tetrahedra = simp
         d = self.points[self.edges[:, 1]] - self.points[self.edges[:, 0]]
         self.edge_length = np.sqrt(np.einsum("ij,ij->i", d, d))
         self.tetrahedron_value = _row_max(self.edge_length, tet_edges)
-
-        # triangles: the face opposite local vertex j of tet i, listed by its owner
-        ti, tj = np.nonzero((nbr < 0) | (np.arange(t)[:, None] < nbr))
-        other = nbr[ti, tj]
-        self.triangles = np.take(tets.ravel(), ti[:, None] * 4 + _FACE_VERTS[tj])
-        self.triangle_edges = np.take(tet_edges.ravel(), ti[:, None] * 6 + _FACE_EDGES[tj])
-        self.triangle_tets = np.stack([ti, other], axis=1)
+        self.triangles, self.triangle_edges, self.triangle_tets = tetrahedra_faces(simp, nbr, tet_edges)
         self.triangle_value = _row_max(self.edge_length, self.triangle_edges)
 
     @property

@@ -49,7 +49,8 @@ def forests(filtration: DelaunayFiltration) -> Forests:
     f = filtration
     e = f.edges
     order_e = np.argsort(f.edge_length, kind="stable")
-    prim = kruskal(f.n_points, e[:, 0].copy(), e[:, 1].copy(), order_e)
+    prim = np.zeros(len(e), dtype=bool)
+    prim[order_e[kruskal(f.n_points, e[order_e, 0], e[order_e, 1])]] = True
 
     t = len(f.tetrahedra)
     tt = f.triangle_tets
@@ -67,24 +68,20 @@ def forests(filtration: DelaunayFiltration) -> Forests:
     # by value, ties broken by that edge; stable), a radix sort when the ranks fit in 16 bits
     rank_e = np.empty(len(e), dtype=np.int64)
     rank_e[order_e] = np.arange(len(e))
-    key = rank_e[f.triangle_edges].max(axis=1)
+    te = f.triangle_edges
+    key = np.maximum(np.maximum(rank_e[te[:, 0]], rank_e[te[:, 1]]), rank_e[te[:, 2]])
     if len(e) <= 1 << 16:
         order_f = np.argsort(key.astype(np.uint16), kind="stable")
     else:
         order_f = sort_keys(key, len(e))[1]
     idx = order_f[::-1][usable[order_f[::-1]]]  # largest value first: a maximum forest
     dual = np.zeros(len(u), dtype=bool)
-    dual[idx[kruskal(t + 1, u[idx], v[idx], np.arange(len(idx)))]] = True
+    dual[idx[kruskal(t + 1, u[idx], v[idx])]] = True
     out = Forests(primal_tree=prim, dual_tree=dual)
     filtration._forests = out
     filtration._orders = (order_e, order_f)
-    filtration._sorted_values = (
-        f.edge_length[order_e],
-        val[order_f],
-        np.sort(f.tetrahedron_value),
-        np.sort(f.edge_length[prim]),
-        np.sort(val[dual]),
-    )
+    se, sf = f.edge_length[order_e], val[order_f]  # both ascending
+    filtration._sorted_values = (se, sf, np.sort(f.tetrahedron_value), se[prim[order_e]], sf[dual[order_f]])
     return out
 
 

@@ -43,25 +43,27 @@ def _find(parent, x):
     return x
 
 
-@_jit("boolean[::1](int64, int64[::1], int64[::1], int64[::1])")
-def kruskal(n_nodes, u, v, order):
-    """(M,) bool: the edges (u[i], v[i]) (M,) of the spanning forest that Kruskal's algorithm
-    builds on ``n_nodes`` nodes when it takes the edges in ``order`` (a permutation of 0..M-1,
-    smallest weight first): the minimum spanning forest for any weights that ``order`` sorts
-    strictly, which is unique."""
+@_jit("boolean[::1](int64, int64[::1], int64[::1])")
+def kruskal(n_nodes, u, v):
+    """(M,) bool: the edges (u[i], v[i]) (M,) that Kruskal's algorithm puts in the spanning
+    forest on ``n_nodes`` nodes when it takes them in the given order (smallest weight first):
+    the minimum spanning forest for any weights that this order sorts strictly, which is
+    unique. Union by rank with path halving; the edges come pre-sorted so that they are
+    read in memory order."""
     parent = np.arange(n_nodes)
-    size = np.ones(n_nodes, dtype=np.int64)
+    rank = np.zeros(n_nodes, dtype=np.uint8)
     tree = np.zeros(len(u), dtype=np.bool_)
     joined = 0
-    for i in order:
+    for i in range(len(u)):
         a = _find(parent, u[i])
         b = _find(parent, v[i])
         if a == b:
             continue
-        if size[a] < size[b]:
+        if rank[a] < rank[b]:
             a, b = b, a
+        elif rank[a] == rank[b]:
+            rank[a] += 1
         parent[b] = a
-        size[a] += size[b]
         tree[i] = True
         joined += 1
         if joined == n_nodes - 1:
@@ -116,28 +118,52 @@ def _pop(heap, n):
     return n
 
 
-@_jit("Tuple((int64[::1], int64[::1], int64[::1]))(int64[::1], int64[:, ::1], int64[::1])")
-def reduce_columns(rest, ent, owner):
-    """Standard column reduction (Z/2) of the columns ``rest`` (K,) (in order) of the matrix
-    whose column j holds the rows ``ent[j]`` (C,3) (-1 = none). ``owner`` (R,) gives the column
-    that holds pivot row r (-1: none yet; the apparent pairs are prefilled) and is updated.
+@_jit("Tuple((int64[::1], int64[::1], int64[::1]))(int64[:, ::1], int64)")
+def reduce_columns(ent, n_rows):
+    """Standard column reduction (Z/2), left to right, of the matrix with ``n_rows`` rows whose
+    column j holds the rows ``ent[j]`` (C,3) (-1 = none).
 
-    A column is added to the one being reduced while their pivots agree; the working column is
-    a parity mark per row plus a max-heap of its rows (stale entries dropped when on top), so
-    an addition costs the added column's size only. Returns (pivot (K,) of every column of
-    ``rest``, -1 when it reduces to zero; ``start`` (C,): where the reduced column of each
-    column of ``rest`` with a pivot lies in ``pool``, -1 for the others; ``pool``: for each
-    such column its row count followed by its rows, ascending)."""
-    n_rows = len(owner)
+    Apparent pairs first: a column whose pivot (largest row) occurs in no earlier column keeps
+    it, since no reduction can reach that row; they are fixed pivots for the other columns,
+    which are reduced in order: the column owning the current pivot is added while there is
+    one. The working column is a parity mark per row plus a max-heap of its rows (stale
+    entries dropped when on top), so an addition costs the added column's size only.
+    Returns (pivot (C,) of every reduced column, -1 when it is zero; ``start`` (C,): where the
+    reduced column of each non-apparent column with a pivot lies in ``pool``, -1 for the
+    others, which keep their ``ent`` rows; ``pool``: for each such column its row count
+    followed by its rows, ascending)."""
+    n_cols = ent.shape[0]
+    pivots = np.empty(n_cols, dtype=np.int64)
+    first = np.empty(n_rows, dtype=np.int64)  # the first column holding each row
+    owner = np.empty(n_rows, dtype=np.int64)  # the column whose pivot each row is
+    for r in range(n_rows):
+        first[r] = -1
+        owner[r] = -1
+    for j in range(n_cols):
+        top = -1
+        for i in range(3):
+            r = ent[j, i]
+            if r > top:
+                top = r
+            if r >= 0 and first[r] < 0:
+                first[r] = j
+        pivots[j] = top
+    rest = np.empty(n_cols, dtype=np.int64)
+    n_rest = 0
+    for j in range(n_cols):
+        if pivots[j] >= 0 and first[pivots[j]] == j:
+            owner[pivots[j]] = j
+        else:
+            rest[n_rest] = j
+            n_rest += 1
     mark = np.zeros(n_rows, dtype=np.bool_)
     heap = np.empty(64, dtype=np.int64)
-    start = np.empty(ent.shape[0], dtype=np.int64)
-    for j in range(len(start)):
+    start = np.empty(n_cols, dtype=np.int64)
+    for j in range(n_cols):
         start[j] = -1
-    pool = np.empty(max(16, 4 * len(rest)), dtype=np.int64)
+    pool = np.empty(max(16, 4 * n_rest), dtype=np.int64)
     used = 0
-    pivots = np.empty(len(rest), dtype=np.int64)
-    for k in range(len(rest)):
+    for k in range(n_rest):
         j = rest[k]
         n = 0
         for i in range(3):
@@ -168,13 +194,13 @@ def reduce_columns(rest, ent, owner):
                     heap = _push(heap, n, q)
                     n += 1
         if n == 0:
-            pivots[k] = -1
+            pivots[j] = -1
             continue
         # the column keeps a pivot: store its marked rows ascending (the heap gives them
         # descending) and clear the marks
         top = heap[0]
         owner[top] = j
-        pivots[k] = top
+        pivots[j] = top
         if used + n + 1 > len(pool):
             pool = _grown(pool, used, 2 * (used + n + 1))
         m = 0
@@ -270,3 +296,210 @@ def root_path_minimum(n, root, u, v, value):
                 queue[tail] = y
                 tail += 1
     return level
+
+
+@_jit("Tuple((int64[:, ::1], int64[::1], int64[:, ::1]))(int64[:, ::1], int64[:, ::1], int64)")
+def tetrahedra_edges(simplices, neighbors, n):
+    """Sort the vertices of every tetrahedron (T,4) in place (``neighbors`` (T,4), the
+    tetrahedron opposite each vertex, -1 outside the hull, is permuted alike) and list the
+    edges: (edges (E,2) sorted by the key a * n + b with a < b, their keys (E,), and
+    ``tet_edges`` (T,6) the edge ids of the local edges (0,1), (0,2), (0,3), (1,2), (1,3),
+    (2,3) of each sorted tetrahedron). Each edge is found among the edges of its smaller
+    vertex (a counting sort of the tetrahedra's edges by that vertex, then each vertex's
+    distinct larger neighbours in increasing order)."""
+    t = simplices.shape[0]
+    for i in range(t):
+        for a in range(1, 4):  # insertion sort of 4 entries
+            b = a
+            while b > 0 and simplices[i, b - 1] > simplices[i, b]:
+                x = simplices[i, b - 1]
+                simplices[i, b - 1] = simplices[i, b]
+                simplices[i, b] = x
+                y = neighbors[i, b - 1]
+                neighbors[i, b - 1] = neighbors[i, b]
+                neighbors[i, b] = y
+                b -= 1
+    lo = np.array([0, 0, 0, 1, 1, 2])
+    hi = np.array([1, 2, 3, 2, 3, 3])
+    count = np.zeros(n + 1, dtype=np.int64)
+    for i in range(t):
+        for k in range(6):
+            count[simplices[i, lo[k]] + 1] += 1
+    for x in range(n):
+        count[x + 1] += count[x]
+    fill = np.empty(n, dtype=np.int64)
+    for x in range(n):
+        fill[x] = count[x]
+    other = np.empty(6 * t, dtype=np.int64)  # the larger vertex of each occurrence
+    where = np.empty(6 * t, dtype=np.int64)  # the occurrence: 6 * tetrahedron + local edge
+    for i in range(t):
+        for k in range(6):
+            a = simplices[i, lo[k]]
+            other[fill[a]] = simplices[i, hi[k]]
+            where[fill[a]] = 6 * i + k
+            fill[a] += 1
+    flat = np.empty(6 * t, dtype=np.int64)  # tet_edges, row by row
+    keys = np.empty(6 * t, dtype=np.int64)
+    seen = np.empty(n, dtype=np.int64)  # seen[b] == a: b is a neighbour of a found already
+    for x in range(n):
+        seen[x] = -1
+    slot = np.empty(n, dtype=np.int64)  # the edge id of (a, b) while a is processed
+    uniq = np.empty(n, dtype=np.int64)
+    m = 0
+    for a in range(n):
+        u = 0
+        for p in range(count[a], count[a + 1]):
+            b = other[p]
+            if seen[b] != a:
+                seen[b] = a
+                uniq[u] = b
+                u += 1
+        for p in range(1, u):  # insertion sort of a's larger neighbours
+            b = uniq[p]
+            q = p
+            while q > 0 and uniq[q - 1] > b:
+                uniq[q] = uniq[q - 1]
+                q -= 1
+            uniq[q] = b
+        for q in range(u):
+            slot[uniq[q]] = m + q
+            keys[m + q] = a * n + uniq[q]
+        m += u
+        for p in range(count[a], count[a + 1]):
+            flat[where[p]] = slot[other[p]]
+    edges = np.empty((m, 2), dtype=np.int64)
+    for i in range(m):
+        edges[i, 0] = keys[i] // n
+        edges[i, 1] = keys[i] % n
+    return edges, _grown(keys, m, m), flat.reshape((t, 6))
+
+
+@_jit("Tuple((int64[:, ::1], int64[:, ::1], int64[:, ::1]))(int64[:, ::1], int64[:, ::1], int64[:, ::1])")
+def tetrahedra_faces(tets, neighbors, tet_edges):
+    """The triangles of a tetrahedralization with sorted vertices ``tets`` (T,4): the face
+    opposite local vertex j of tetrahedron i is listed by i when its neighbour there
+    (``neighbors`` (T,4)) is outside (-1) or has a larger index, in the order of (i, j).
+    Returns (triangles (F,3) sorted vertex ids, triangle_edges (F,3) the edge ids of (a,b),
+    (a,c), (b,c) from ``tet_edges`` (T,6), triangle_tets (F,2) the listing tetrahedron and
+    the other one, -1 outside)."""
+    t = tets.shape[0]
+    verts = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+    local = np.array([[3, 4, 5], [1, 2, 5], [0, 2, 4], [0, 1, 3]])
+    f = 0
+    for i in range(t):
+        for j in range(4):
+            if neighbors[i, j] < 0 or i < neighbors[i, j]:
+                f += 1
+    tris = np.empty((f, 3), dtype=np.int64)
+    tri_edges = np.empty((f, 3), dtype=np.int64)
+    tri_tets = np.empty((f, 2), dtype=np.int64)
+    f = 0
+    for i in range(t):
+        for j in range(4):
+            o = neighbors[i, j]
+            if o < 0 or i < o:
+                for k in range(3):
+                    tris[f, k] = tets[i, verts[j, k]]
+                    tri_edges[f, k] = tet_edges[i, local[j, k]]
+                tri_tets[f, 0] = i
+                tri_tets[f, 1] = o
+                f += 1
+    return tris, tri_edges, tri_tets
+
+
+@_jit()
+def _edge_index(keys, key):
+    """Position of ``key`` in the ascending ``keys`` (it must be there)."""
+    lo, hi = 0, len(keys) - 1
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if keys[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@_jit(
+    "Tuple((int64[::1], int64[::1], float64[::1], uint64[:, ::1]))(int64[:, ::1], float64[:, ::1], "
+    "int64[::1], int64[::1], float64[::1], uint64[:, ::1], int64[::1], uint64[:, ::1])"
+)
+def tree_candidates(pred, dist, u, v, w, ew, edge_keys, words):
+    """The candidate cycles of shortest-path trees: for each tree (row) of ``pred`` (k,V)
+    (the predecessor of each vertex, < 0 at the root and where unreached) with distances
+    ``dist`` (k,V) (m), and each kept edge (u, v) (Ek,) of length ``w`` (m) and class ``ew``
+    (Ek,W), the cycle root -> u -> v -> root has the class A[u] ^ A[v] ^ ew (A[x]: the XOR of
+    the ``words`` (E,W) of the tree edges on the path root -> x, each tree edge (p, x) found
+    by its key min * V + max in ``edge_keys`` (E,)) and the length dist[u] + w + dist[v].
+    Returns (tree row (C,), edge (C,), length (C,), class (C,W)) of the candidates with a
+    nonzero class and a finite length, by tree, then edge."""
+    k, n = pred.shape
+    nw = ew.shape[1]
+    acc = np.zeros((n, nw), dtype=np.uint64)
+    done = np.zeros(n, dtype=np.bool_)
+    stack = np.empty(n, dtype=np.int64)
+    cap = 1024
+    out_r = np.empty(cap, dtype=np.int64)
+    out_e = np.empty(cap, dtype=np.int64)
+    out_l = np.empty(cap, dtype=np.float64)
+    out_w = np.empty((cap, nw), dtype=np.uint64)
+    c = 0
+    cls = np.empty(nw, dtype=np.uint64)
+    for t in range(k):
+        for x in range(n):
+            done[x] = False
+        for x in range(n):
+            # climb to a vertex whose path class is known, then fill the path back down
+            top = 0
+            y = x
+            while not done[y]:
+                stack[top] = y
+                top += 1
+                if pred[t, y] < 0:
+                    break
+                y = pred[t, y]
+            while top > 0:
+                top -= 1
+                z = stack[top]
+                p = pred[t, z]
+                if p < 0:
+                    for i in range(nw):
+                        acc[z, i] = 0
+                else:
+                    e = _edge_index(edge_keys, min(p, z) * n + max(p, z))
+                    for i in range(nw):
+                        acc[z, i] = acc[p, i] ^ words[e, i]
+                done[z] = True
+        for e in range(len(u)):
+            a, b = u[e], v[e]
+            nonzero = False
+            for i in range(nw):
+                cls[i] = acc[a, i] ^ acc[b, i] ^ ew[e, i]
+                if cls[i] != 0:
+                    nonzero = True
+            if not nonzero:
+                continue
+            length = dist[t, a] + w[e] + dist[t, b]
+            if not np.isfinite(length):
+                continue
+            if c == cap:
+                cap *= 2
+                out_r = _grown(out_r, c, cap)
+                out_e = _grown(out_e, c, cap)
+                out_l = _grown(out_l, c, cap)
+                grown = np.empty((cap, nw), dtype=np.uint64)
+                for j in range(c):
+                    for i in range(nw):
+                        grown[j, i] = out_w[j, i]
+                out_w = grown
+            out_r[c] = t
+            out_e[c] = e
+            out_l[c] = length
+            for i in range(nw):
+                out_w[c, i] = cls[i]
+            c += 1
+    words_out = np.empty((c, nw), dtype=np.uint64)
+    for j in range(c):
+        for i in range(nw):
+            words_out[j, i] = out_w[j, i]
+    return _grown(out_r, c, c), _grown(out_e, c, c), _grown(out_l, c, c), words_out

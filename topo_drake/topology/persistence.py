@@ -51,15 +51,6 @@ class Persistence:
         return {"births": self.births.tolist(), "deaths": self.deaths.tolist()}
 
 
-def _first_column(ent: np.ndarray, n_rows: int) -> np.ndarray:
-    """(n_rows,) smallest column index whose entries ``ent`` (C,3) (-1 = none) hold each row."""
-    first = np.full(n_rows + 1, len(ent), dtype=np.int64)  # last slot: -1 entries
-    cols = np.arange(len(ent))
-    for k in range(ent.shape[1]):
-        np.minimum.at(first, ent[:, k], cols)
-    return first[:n_rows]
-
-
 def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
     """H1 persistence pairs by column reduction on the projected boundary matrix (cached).
 
@@ -67,9 +58,9 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
     length order: a triangle's boundary written in the fundamental-cycle basis of the primal
     MST keeps at most 3 entries (its positive edges). Most columns are *apparent pairs*: the
     column's pivot (youngest row) occurs in no earlier column, so no reduction can change it
-    (found vectorized, > 90 % of the columns on sampled surfaces). The other columns are
-    reduced in order (``kernels.reduce_columns``), the apparent columns acting as fixed
-    pivots (no earlier column can reach an apparent pivot row, so prefilling them is exact).
+    (> 90 % of the columns on sampled surfaces). The other columns are reduced in order
+    (``kernels.reduce_columns``), the apparent columns acting as fixed pivots (no earlier
+    column can reach an apparent pivot row, so prefilling them is exact).
     """
     cached = getattr(filtration, "_persistence", None)
     if cached is not None:
@@ -82,20 +73,7 @@ def h1_persistence(filtration: DelaunayFiltration) -> Persistence:
     rank[pos] = np.arange(len(pos))
     neg = order_f[~fo.dual_tree[order_f]]  # negative triangles by value (stable)
     ent = rank[f.triangle_edges[neg]]
-    n_rows, n_cols = len(pos), len(neg)
-    col_pivot = np.full(n_cols, -1, dtype=np.int64)
-    start = np.full(n_cols, -1, dtype=np.int64)
-    pool = np.zeros(0, dtype=np.int64)
-    if n_cols:
-        pivot = ent.max(axis=1)
-        first = _first_column(ent, n_rows)
-        apparent = (pivot >= 0) & (first[np.maximum(pivot, 0)] == np.arange(n_cols))
-        col_pivot[apparent] = pivot[apparent]
-        owner = np.full(n_rows, -1, dtype=np.int64)
-        owner[pivot[apparent]] = np.flatnonzero(apparent)
-        rest = np.flatnonzero(~apparent)
-        if len(rest):
-            col_pivot[rest], start, pool = reduce_columns(rest, ent, owner)
+    col_pivot, start, pool = reduce_columns(ent, len(pos))
     paired = col_pivot >= 0
     b = f.edge_length[pos[col_pivot[paired]]]
     d = f.triangle_value[neg[paired]]

@@ -115,7 +115,9 @@ def _candidates(gr: _Graph, roots: np.ndarray, chunk: int = 128, limit: float = 
         rt = roots[s : s + chunk]
         dist, pred = dijkstra(gr.csr, directed=True, indices=rt, return_predecessors=True, limit=limit)
         pred = pred.astype(np.int64)
-        ri, ei, L, Wd = tree_candidates(pred, dist, gr.u, gr.v, gr.w, gr.ew, gr.filtration.edge_keys, gr.words)
+        ri, ei, L, Wd = tree_candidates(
+            pred, dist, gr.u, gr.v, gr.w, gr.ew, gr.filtration.edge_keys, gr.words
+        )
         if len(ri):
             sel = _shortest_per_class(L, Wd)
             out_len.append(L[sel])

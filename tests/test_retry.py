@@ -128,3 +128,17 @@ def test_summary_counts_the_retried():
     s = GraspResult(_Loops(), hyps, [], "rrt", "diffik", "barrett", {}).summary()
     assert s["retried"] == 2 and s["mean_tries"] == pytest.approx(7 / 3)
     assert np.isclose(s["gli>=1.0"], 2 / 3)
+
+
+def test_experiment_tables_show_the_retried_and_the_smoothed_share():
+    from topo_drake.experiments.records import RunRecord
+    from topo_drake.experiments.table import grasp_columns
+
+    rec = RunRecord("cup", "cup", 1.0, "rrt", 2100, 0.03, [1, 1, 0], [], hypotheses=4)
+    rec.max_gli, rec.smoothed_gli, rec.tries = (
+        [1.2, 0.9, 0.3, 1.0],
+        [1.3, 1.1, float("nan"), 0.99],
+        [1, 2, 4, 1],
+    )
+    cols = grasp_columns(rec)
+    assert cols["GLI>=1.0"] == "50 %" and cols["smoothed GLI>=1.0"] == "50 %" and cols["retried"] == 2

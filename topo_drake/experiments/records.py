@@ -16,7 +16,9 @@ class RunRecord:
     """One grasp run (one object, scale and approach) of an experiment.
 
     Counts as in the paper's Fig. 7 / 9: start poses generated (accepted + rejected),
-    rejected, hypotheses; max_gli (n,) the max Gauss linking of each hypothesis; loops: per
+    rejected, hypotheses; max_gli (n,) the max Gauss linking of each hypothesis, smoothed_gli
+    (n,) its GLI with the smoothed loop (``topo_drake.smoothing``; NaN: not smoothed), tries (n,)
+    its controller runs (``topo_drake.retry``); loops: per
     loop its length (m), vertices, inner diameter (m) and graspable flag. ``result`` (the
     GraspResult), ``loops_result`` and ``points`` (N,3) stay in memory for the figures.
     """
@@ -33,6 +35,8 @@ class RunRecord:
     rejected: int = 0
     hypotheses: int = 0
     max_gli: list = field(default_factory=list)
+    smoothed_gli: list = field(default_factory=list)
+    tries: list = field(default_factory=list)
     rejected_reasons: dict = field(default_factory=dict)
     accepted_straight: int | None = None
     seconds: float = 0.0
@@ -54,6 +58,11 @@ class RunRecord:
     def gli_share(self, threshold: float) -> float:
         """Share (0..1) of the hypotheses with max GLI >= threshold (0 without hypotheses)."""
         return self.gli_count(threshold) / self.hypotheses if self.hypotheses else 0.0
+
+    def smoothed_share(self, threshold: float) -> float:
+        """Share (0..1) of the hypotheses whose GLI with the smoothed loop is >= threshold."""
+        g = np.asarray(self.smoothed_gli, dtype=float)
+        return float(np.sum(g >= threshold)) / self.hypotheses if self.hypotheses else 0.0
 
     def median_gli(self) -> float:
         return float(np.median(self.max_gli)) if self.max_gli else float("nan")

@@ -98,6 +98,8 @@ def grasp_run(
     rec.result = result
     rec.start_poses, rec.rejected, rec.hypotheses = s["start_poses"], s["rejected"], s["hypotheses"]
     rec.max_gli = [float(h.max_gauss_linking) for h in result.hypotheses]
+    rec.smoothed_gli = [float(h.gauss_linking_smoothed) for h in result.hypotheses]
+    rec.tries = [int(h.tries) for h in result.hypotheses]
     rec.accepted_straight = s.get("accepted_straight")
     if "verified" in s:  # verification shares and GLI AUCs (topo_drake.verify.summary)
         rec.verification = {

@@ -18,6 +18,8 @@ def grasp_columns(r: RunRecord) -> dict:
         f"GLI>={GLI_PARTIAL}": pct(r.gli_share(GLI_PARTIAL)),
         f"GLI>={GLI_LINKED}": pct(r.gli_share(GLI_LINKED)),
         "median GLI": r.median_gli(),
+        f"smoothed GLI>={GLI_LINKED}": pct(r.smoothed_share(GLI_LINKED)),
+        "retried": sum(t > 1 for t in r.tries),
         **verify_columns(r),
         "time (s)": round(r.seconds, 1),
     }

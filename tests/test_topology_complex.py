@@ -67,6 +67,28 @@ def test_filtration_values_and_edge_lookup():
     assert (f.triangle_tets[:, 1] < 0).sum() == len(hull)
 
 
+def test_triangle_edges_and_tetrahedra_are_the_triangles_own():
+    """Each triangle's edge ids name its pairs (a,b), (a,c), (b,c); its tetrahedra contain it;
+    each tetrahedron's value is its longest edge, by direct enumeration."""
+    p = _cloud(400, seed=3)
+    f = DelaunayFiltration(p)
+    t = f.triangles
+    for k, (i, j) in enumerate([(0, 1), (0, 2), (1, 2)]):
+        assert np.array_equal(f.edges[f.triangle_edges[:, k]], t[:, [i, j]])
+    for side in (0, 1):
+        inside = f.triangle_tets[:, side] >= 0
+        tets = f.tetrahedra[f.triangle_tets[inside, side]]
+        assert all(set(a) <= set(b) for a, b in zip(t[inside].tolist(), tets.tolist()))
+    longest = np.max(
+        [
+            np.linalg.norm(p[f.tetrahedra[:, i]] - p[f.tetrahedra[:, j]], axis=1)
+            for i, j in itertools.combinations(range(4), 2)
+        ],
+        axis=0,
+    )
+    assert np.allclose(f.tetrahedron_value, longest)
+
+
 def test_boundary_surface_of_a_solid_ball_is_closed():
     rng = np.random.default_rng(3)
     p = rng.normal(size=(400, 3))

@@ -495,3 +495,29 @@ def test_pick_recording_opens_in_chromium(cup_pick):
     missing = [n for n in names if f">{n}<" not in dom]
     assert not missing, missing
     assert ">play<" in dom and ">pause<" in dom and ">play<" not in text
+
+
+# ----------------------------------------------------------------------------- a WSG pick
+#: The WSG pick's seed: its cup lies on its side with the handle flat on the table, and the
+#: first planned hypothesis lifts it (one execution in physics).
+WSG_PICK_SEED = 1
+
+
+def test_wsg_pick_lifts_the_cup_with_the_planned_pinch(tmp_path):
+    """`topo-drake pick cup --hand wsg --views 3 --attempts 1`: the simulated cup ends at least
+    15 cm above its start and touching the gripper; the executed hypothesis is a pinch that
+    auto-grasp closed onto the handle (the opening below the 40 mm approach pre-shape) and
+    that links it."""
+    from topo_drake.cli import main
+    from topo_drake.hands import get_hand
+
+    out = tmp_path / "pick_wsg.json"
+    argv = ["pick", "cup", "--hand", "wsg", "--views", "3", "--attempts", "1", "--seed", str(WSG_PICK_SEED)]
+    status = main(argv + ["--json", str(out)])
+    data = json.loads(out.read_text())
+    assert data["scenario"]["name"] == "cell_wsg"
+    assert status == 0 and data["success"] and data["summary"]["executed"] == 1
+    best = data["attempts"][data["picked"]]
+    assert best["lifted"] and best["execution"]["lift"] >= 0.15 and best["execution"]["in_hand"]
+    assert best["max_gauss_linking"] == 1.0
+    assert 0.0 < best["u"][0] < get_hand("wsg").approach_open[0] - 0.005

@@ -11,10 +11,13 @@ one per seen point, bounded by a depth (a scan says how far the surface is, not 
 the object is behind it). The shadow never reaches in front of a seen point, so the free
 space the camera did see stays free, and a hole the camera sees through stays open.
 
-Collision geometry: the segments are grouped by a voxel grid of edge ``patch``; each
-voxel's piece is the convex hull of the segments of the points within ``overlap`` of the
-voxel (so neighbouring pieces overlap and no gap between the rays of neighbouring points is
-left open). The pieces are appended to the object's convex decomposition, which the
+Collision geometry: the seen points are triangulated in the camera's image (Delaunay),
+dropping triangles with a 3-D edge longer than ``bridge`` (they would span a hole the camera
+sees through, a silhouette or a depth step); the shadow of a kept triangle is the prism
+between it and its far copy, so the seen surface's shadow has no gaps between the rays of
+neighbouring points. The prisms (and each point's own segment) are grouped by a voxel grid
+of edge ``patch`` (by the triangle's centroid); each voxel's piece is the convex hull of its
+prisms. The pieces are appended to the object's convex decomposition, which the
 controller's signed-distance term, the approach planner's and the start's collision checks
 use as they are. A hull fills the concavities of its patch: the shadow may cover free space
 in front of a concave seen surface by at most the patch's sagitta (about patch^2 / (8 R)
@@ -41,28 +44,26 @@ from topo_drake.errors import GeometryError, ParameterError
 class ShadowParams:
     """depth: how far behind each seen point the shadow reaches along its camera ray (m), or
     None: ``ratio`` times the width of the part of the view the point belongs to, at most the
-    widest part's width (``width_depths``); patch: voxel edge grouping the segments into
-    convex pieces (m); overlap: how far a piece reaches into its neighbours' voxels (m), at
-    least the seen points' spacing. patch and overlap None: 4 and 1.5 times the median
-    spacing of the seen points. margin: the shadow starts this far in front of each seen
-    point (m), the sensor's depth noise: a point measured behind the true surface would
-    otherwise leave the surface's first millimetres outside the shadow."""
+    cloud's largest extent (``width_depths``); patch: voxel edge grouping the prisms into
+    convex pieces (m); bridge: the longest triangle edge of the seen surface (m). patch and
+    bridge None: 6 and 5 times the median spacing of the seen points. margin: the shadow
+    starts this far in front of each seen point (m), the sensor's depth noise: a point
+    measured behind the true surface would otherwise leave the surface's first millimetres
+    outside the shadow."""
 
     depth: float | None = None
     ratio: float = 2.0
     patch: float | None = None
-    overlap: float | None = None
+    bridge: float | None = None
     margin: float = 0.0
 
     def check(self) -> ShadowParams:
-        for name in ("depth", "ratio", "patch", "overlap", "margin"):
+        for name in ("depth", "ratio", "patch", "bridge", "margin"):
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v >= 0):
                 raise ParameterError(f"shadow {name} must be >= 0, got {v}")
         if self.patch is not None and self.patch <= 0:
             raise ParameterError(f"shadow patch must be positive, got {self.patch}")
-        if self.patch is not None and self.overlap is not None and self.overlap >= 0.5 * self.patch:
-            raise ParameterError(f"shadow overlap {self.overlap} must be below half the patch {self.patch}")
         return self
 
 
@@ -113,38 +114,53 @@ def cloud_extent(points) -> float:
     return float(np.max(proj.max(axis=0) - proj.min(axis=0)))
 
 
-def width_depths(points, camera, ratio: float = 2.0) -> np.ndarray:
+def width_depths(points, camera, ratio: float = 2.0, triangles=None) -> np.ndarray:
     """Per seen point (N,3) the shadow depth (N,) (m): ``ratio`` times the width of the part
     of the view it belongs to, at most the seen cloud's largest extent (``cloud_extent``).
 
-    The points are drawn into an image (a pixel is twice the median image spacing of the
-    points; gaps of up to two pixels are closed, so the drawn region is solid where the
-    surface is and open where the camera sees through a hole); a point's width is its
-    pixel's local thickness, the diameter of the largest disc inside the region that covers
-    the pixel (on a bar its width, on a body its smaller side), in metres at the point's
-    depth. The assumption: no part of the object reaches deeper behind its seen surface than
-    ``ratio`` times its seen width, nor deeper than the object's largest extent. A round bar
-    is as deep as it is wide; the YCB mug's handle is 1.5 times (13 mm deep, 8.5 mm wide).
+    The seen surface's triangles ((T,3) point indices; default ``seen_triangles`` with a
+    bridge of 5 times the points' spacing) are drawn into an image of one pixel per median
+    image spacing (with the points themselves), so the
+    drawn region is solid where the surface is and open where the camera sees through a hole;
+    a point's width is its pixel's local thickness, the diameter of the largest disc inside
+    the region that covers the pixel (on a bar its width, on a body its smaller side), in
+    metres at the point's depth. The assumption: no part of the object reaches deeper behind
+    its seen surface than ``ratio`` times its seen width, nor deeper than the object's largest
+    extent. A round bar is as deep as it is wide; the YCB mug's handle is 1.5 times (13 mm
+    deep, 8.5 mm wide).
     """
     from scipy import ndimage
     from scipy.spatial import cKDTree
 
-    uv, z = image_coordinates(points, camera)
-    if len(uv) < 2:
-        return np.zeros(len(uv))
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) < 3:
+        return np.zeros(len(p))
+    uv, z = image_coordinates(p, camera)
+    tri = seen_triangles(p, camera, 5.0 * point_spacing(p)) if triangles is None else triangles
     d, _ = cKDTree(uv).query(uv, k=2)
-    pixel = max(2.0 * float(np.median(d[:, 1])), 1e-9)
-    ij = np.floor((uv - uv.min(axis=0)) / pixel).astype(np.int64) + 4
-    mask = np.zeros(tuple(ij.max(axis=0) + 5), dtype=bool)
+    pixel = max(float(np.median(d[:, 1])), 1e-9)
+    lo = uv.min(axis=0) - 2 * pixel
+    ij = np.floor((uv - lo) / pixel).astype(np.int64)
+    shape = tuple(ij.max(axis=0) + 3)
+    mask = np.zeros(shape, dtype=bool)
     mask[ij[:, 0], ij[:, 1]] = True
-    mask |= ndimage.binary_closing(mask, structure=np.ones((5, 5), bool))
+    if len(tri):  # each triangle drawn through a barycentric lattice finer than a pixel
+        size = np.ptp(uv[tri], axis=1).max() / pixel
+        k = int(min(64, max(2, np.ceil(2 * size))))
+        a, b = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+        keep = a + b <= k
+        w = np.column_stack([a[keep], b[keep], k - a[keep] - b[keep]]) / k  # (L,3)
+        for chunk in np.array_split(tri, max(1, len(tri) * len(w) // 2_000_000 + 1)):
+            q = np.einsum("lc,tcd->tld", w, uv[chunk]).reshape(-1, 2)
+            qi = np.floor((q - lo) / pixel).astype(np.int64)
+            mask[qi[:, 0], qi[:, 1]] = True
     inner = ndimage.distance_transform_edt(mask)  # pixels to the nearest pixel outside
-    thickness = np.zeros(mask.shape)
+    thickness = np.zeros(shape)
     for radius in range(1, int(np.ceil(inner.max())) + 1):  # discs of growing radius
         covered = ndimage.distance_transform_edt(inner < radius) < radius
         thickness[covered & mask] = 2.0 * radius
     width = thickness[ij[:, 0], ij[:, 1]] * pixel * z
-    return np.minimum(ratio * width, cloud_extent(points))
+    return np.minimum(ratio * width, cloud_extent(p))
 
 
 def _hull_vertices(points: np.ndarray, pad: float) -> np.ndarray:
@@ -164,6 +180,21 @@ def _hull_vertices(points: np.ndarray, pad: float) -> np.ndarray:
     return fat[ConvexHull(fat).vertices]
 
 
+def seen_triangles(points, camera, bridge: float) -> np.ndarray:
+    """(T,3) indices of the triangles of the seen surface: the Delaunay triangulation of the
+    points' image coordinates, without the triangles with a 3-D edge longer than ``bridge`` m."""
+    from scipy.spatial import Delaunay, QhullError
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    uv, _ = image_coordinates(p, camera)
+    try:
+        tri = Delaunay(uv).simplices
+    except (QhullError, ValueError):
+        return np.zeros((0, 3), dtype=np.int64)
+    edges = np.stack([p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 1]], p[tri[:, 0]] - p[tri[:, 2]]], 1)
+    return tri[np.linalg.norm(edges, axis=2).max(axis=1) <= bridge]
+
+
 def shadow_pieces(points, camera, params: ShadowParams | None = None) -> list[np.ndarray]:
     """Convex pieces (list of (n_i,3) vertex arrays, m) covering the shadow of one view.
 
@@ -172,39 +203,35 @@ def shadow_pieces(points, camera, params: ShadowParams | None = None) -> list[np
         camera: (3,) the camera position the points were seen from (m).
         params: ``ShadowParams`` (default: depths from the widths, patch from the spacing).
     Returns:
-        One piece per voxel of edge ``patch`` holding a seen point: the hull of the segments
-        [p_i - margin r_i, p_i + depth_i r_i] of the points within ``overlap`` of the voxel.
-        Empty for a depth of 0 (no shadow).
+        One piece per voxel of edge ``patch`` holding a seen point or a triangle's centroid:
+        the hull of the segments [p_i - margin r_i, p_i + depth_i r_i] of its points and of
+        its triangles' corners. Empty for a depth of 0 (no shadow).
     """
     params = (params or ShadowParams()).check()
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if params.depth == 0 or len(p) == 0:
         return []
+    spacing = point_spacing(p)
+    h = params.patch if params.patch is not None else max(6.0 * spacing, 1e-6)
+    bridge = params.bridge if params.bridge is not None else 5.0 * spacing
+    tri = seen_triangles(p, camera, bridge) if len(p) >= 3 else np.zeros((0, 3), dtype=np.int64)
     if params.depth is None:
-        depth = width_depths(p, camera, params.ratio)
+        depth = width_depths(p, camera, params.ratio, tri)
     else:
         depth = np.full(len(p), float(params.depth))
     rays = view_rays(p, camera)
     far = p + depth[:, None] * rays
     near = p - params.margin * rays
-    spacing = point_spacing(p)
-    o = params.overlap if params.overlap is not None else 1.5 * spacing
-    h = params.patch if params.patch is not None else max(4.0 * o, 1e-6)
-    core = np.floor(p / h).astype(np.int64)
-    lo, hi = np.floor((p - o) / h).astype(np.int64), np.floor((p + o) / h).astype(np.int64)
-    members: dict[tuple, list[int]] = {tuple(k): [] for k in core}
-    for i in range(len(p)):  # each point joins the (up to 8) voxels its overlap box meets
-        for a in range(lo[i, 0], hi[i, 0] + 1):
-            for b in range(lo[i, 1], hi[i, 1] + 1):
-                for c in range(lo[i, 2], hi[i, 2] + 1):
-                    m = members.get((a, b, c))
-                    if m is not None:
-                        m.append(i)
-    pad = max(1e-4, 0.5 * o)
+    # (key, point) pairs: each point in its own voxel, each triangle's corners in its centroid's
+    tri_keys = np.floor(p[tri].mean(axis=1) / h).astype(np.int64)
+    keys = np.vstack([np.floor(p / h).astype(np.int64), np.repeat(tri_keys, 3, axis=0)])
+    index = np.concatenate([np.arange(len(p)), tri.ravel()])
+    pairs = np.unique(np.column_stack([keys, index]), axis=0)  # sorted by key, then point
+    starts = np.flatnonzero(np.any(np.diff(pairs[:, :3], axis=0) != 0, axis=1)) + 1
+    pad = max(1e-4, 0.25 * spacing)
     pieces = []
-    for k in sorted(members):
-        idx = np.asarray(members[k])
-        pieces.append(_hull_vertices(np.vstack([near[idx], far[idx]]), pad))
+    for group in np.split(pairs[:, 3], starts):
+        pieces.append(_hull_vertices(np.vstack([near[group], far[group]]), pad))
     return pieces
 
 

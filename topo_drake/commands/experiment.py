@@ -43,6 +43,12 @@ def add_experiment_parser(subparsers, parents=None):
     )
     p.add_argument("--out", metavar="DIR", default="results", help="output folder (default results/)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-shadow",
+        action="store_true",
+        help="real-mug: collisions with the seen surface only, not with the space the camera could not "
+        "see behind it",
+    )
     g = p.add_argument_group("input")
     g.add_argument(
         "--points",
@@ -93,6 +99,7 @@ def config_from_args(args):
         figures=not args.no_figures,
         progress=not getattr(args, "quiet", False) and sys.stderr.isatty(),
         verify=_verify_options(args),
+        shadow=not args.no_shadow,
     )
 
 
@@ -112,6 +119,7 @@ def cmd_experiment(args) -> int:
         + args.name
         + (" --quick" if args.quick else "")
         + (" --verify" if getattr(args, "verify", False) else "")
+        + (" --no-shadow" if args.no_shadow else "")
     )
     for name in names:
         with OutputTransaction() as tx:  # each experiment's folder replaced as a whole when complete

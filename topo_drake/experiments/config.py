@@ -38,7 +38,8 @@ class ExperimentConfig:
     ``constants.MAX_SEGMENT_LENGTH``, quick 0.2, i.e. the loop's own edges). epsilon, exact,
     min_diameter: loops options (min_diameter None: the hand's, except the scale sweep which
     tries every loop as the paper did). points, noise: override the paper's samples/sigma.
-    figures: write PNGs. progress: tqdm bars on stderr.
+    figures: write PNGs. progress: tqdm bars on stderr. shadow: real-mug plans against the
+    seen surface and the view's shadow (``topo_drake.shadow``); off: the seen surface only.
     """
 
     quick: bool = False
@@ -57,6 +58,7 @@ class ExperimentConfig:
     figures: bool = True
     progress: bool = False
     verify: object = None  # topo_drake.verify.VerifyOptions: verify every hypothesis (off: None)
+    shadow: bool = True
 
     def __post_init__(self):
         if self.workers is None and self.quick:

@@ -1,11 +1,18 @@
 """``real-mug`` (paper Fig. 10): the YCB 025_mug scan seen from one camera position (a
 partial view of ~3200 points), scaled by 2.5 as the paper did, with the collision potential
-taken from the filtered Delaunay mesh (as the paper); and the same view at the mug's real
-size."""
+taken from the filtered Delaunay mesh (as the paper) plus the view's shadow, the space the
+camera could not see behind the seen surface (``topo_drake.shadow``); and the same view at
+the mug's real size.
+
+Every hypothesis's final hand is measured against the full YCB mesh (the object the camera
+saw a part of): its deepest penetration (``topo_drake.penetration``). With ``--verify`` the
+escape search and the hold tests run against the full mesh too (its own convex pieces and
+mass), since that is the object a robot would hold."""
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -25,6 +32,12 @@ MUG_CAMERA = (0.12, -0.40, 0.04)
 MUG_SCALE = 2.5
 MUG_POINTS = 3200  # visible points wanted (the paper's view has 3213)
 MUG_NOISE = 0.001  # m at real size, depth noise added to the visible points (scaled with the mug)
+#: The view's shadow reaches behind each seen point twice the width of the part of the view
+#: the point belongs to (the handle is 1.5 times as deep as it is wide), at most the cloud's
+#: largest extent, and starts the depth noise sigma in front of it (``shadow.ShadowParams``).
+SHADOW_RATIO = 2.0
+#: Deepest penetration of the true mesh a hypothesis may have (m), the experiment's target.
+PENETRATION_LIMIT = 0.002
 
 
 def partial_view(
@@ -52,13 +65,72 @@ def partial_view(
     return cloud, pts, samples
 
 
+def view_collision(points, loops, camera, noise: float, config: ExperimentConfig):
+    """The collision pieces of a view: V-HACD of the filtered Delaunay surface, plus the
+    shadow's pieces (``config.shadow``). points (N,3), camera (3,), noise sigma: m."""
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.scenario import load_scenario, scenario_for
+    from topo_drake.shadow import ShadowParams, shadow_pieces, with_shadow
+
+    vhacd = load_scenario(scenario_for(config.hand)).object.vhacd
+    surface = convex_decomposition(loops.complex.boundary_surface(), vhacd)
+    if not config.shadow:
+        return surface
+    return with_shadow(surface, shadow_pieces(points, camera, ShadowParams(ratio=SHADOW_RATIO, margin=noise)))
+
+
+def check_against_mesh(r, true_mesh, config: ExperimentConfig) -> None:
+    """Deepest penetration of each hypothesis's final hand into ``true_mesh`` (``r.penetration``)
+    and, with ``config.verify``, its escape search and hold tests against that mesh."""
+    from topo_drake.penetration import hypotheses_penetration
+
+    hyps = r.result.hypotheses
+    pen = hypotheses_penetration(hyps, true_mesh, config.hand)
+    r.penetration = [
+        {"loop": h.loop, "segment": h.segment, "depth_mm": round(1000 * p.depth, 2), "link": p.link}
+        for h, p in zip(hyps, pen)
+    ]
+    if config.verify is None or not hyps:
+        return
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.ranking import rank_hypotheses
+    from topo_drake.scenario import load_scenario, scenario_for
+    from topo_drake.verify.summary import verdicts
+    from topo_drake.verify.verifier import verify_hypotheses
+
+    scenario = scenario_for(config.hand)
+    pieces = convex_decomposition(true_mesh, load_scenario(scenario).object.vhacd)
+    found = verify_hypotheses(hyps, true_mesh, pieces, scenario, config.verify, config.workers or 1)
+    for h, v in zip(hyps, found):
+        h.verification = v
+    r.result.hypotheses = rank_hypotheses(hyps)
+    s = r.result.summary()
+    r.verification = {
+        k: s[k] for k in ("verified", "caged", "held", "cage_held", "auc_caged", "auc_held", "auc_cage_held")
+    }
+    for name in ("caged", "held"):
+        r.verification[f"n_{name}"] = sum(bool(verdicts(h.verification)[name]) for h in hyps)
+
+
+def _penetration_columns(r) -> dict:
+    depth = [p["depth_mm"] for p in r.penetration]
+    over = sum(d > 1000 * PENETRATION_LIMIT for d in depth)
+    return {
+        f"pen. > {1000 * PENETRATION_LIMIT:g} mm": over if depth else "-",
+        "max pen. (mm)": round(max(depth), 1) if depth else "-",
+        "median pen. (mm)": round(float(np.median(depth)), 1) if depth else "-",
+    }
+
+
 def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
     """Paper Fig. 10: the YCB mug from one camera, scaled by 2.5, and at its real size.
 
-    Collision potential from the filtered Delaunay mesh (as the paper; mesh=None). At real
-    size the handle is found but its hole is narrower than the hand; the run with the
-    hand-size filter off shows what the hand then does with it.
+    Collision potential from the filtered Delaunay mesh (as the paper; mesh=None) and the
+    view's shadow. At real size the handle is found but its hole is narrower than the hand;
+    the run with the hand-size filter off shows what the hand then does with it.
     """
+    from topo_drake.objects.library import get_mesh
+
     config = config or ExperimentConfig()
     t0 = time.perf_counter()
     target = config.points or (QUICK["mug_points"] if config.quick else MUG_POINTS)
@@ -75,9 +147,15 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
         camera = s * np.asarray(MUG_CAMERA)
         _, pts, samples = partial_view("ycb_mug", target, camera, s, sigma * s, config.seed)
         loops = find_cloud_loops(pts, hc, min_diameter=md)
-        r = grasp_run(label, "ycb_mug", s, pts, loops, None, approach, hc)
+        pieces = view_collision(pts, loops, camera, sigma * s, hc) if loops.graspable_loops else None
+        r = grasp_run(label, "ycb_mug", s, pts, loops, None, approach, replace(hc, verify=None), pieces)
+        true_mesh = get_mesh("ycb_mug")
+        true_mesh.apply_scale(s)
+        if r.result is not None:
+            check_against_mesh(r, true_mesh, hc)
         r.note = (r.note + f" (samples before the view: {samples})").strip()
         runs.append(r)
+        n = r.verification
         rows.append(
             {
                 "run": label,
@@ -94,19 +172,31 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
                 f"GLI>={GLI_LINKED}": r.gli_count(GLI_LINKED),
                 f"GLI>={GLI_PARTIAL}": r.gli_count(GLI_PARTIAL),
                 "median GLI": r.median_gli(),
+                **_penetration_columns(r),
+                **({"caged (n)": n["n_caged"], "held (n)": n["n_held"]} if n else {}),
                 **verify_columns(r),
                 "time (s)": round(r.seconds, 1),
             }
         )
     p = PAPER
+    shadow = (
+        f"plus the view's shadow (behind each seen point {SHADOW_RATIO:g} times the width of its part "
+        "of the view, at most the cloud's extent, from the noise sigma in front of it)"
+        if config.shadow
+        else "only (no shadow: --no-shadow)"
+    )
     notes = [
         f"paper: {p['points']} points, scaled by {p['scale']}, {p['loops']} loop, {p['hypotheses']} grasps, "
         f"{p['gli>=1.0']} of them with GLI >= 1.0.",
         f"view: camera at {tuple(MUG_CAMERA)} m (real-size frame, scaled with the mug), hidden point removal, "
         f"depth noise sigma {1000 * sigma:.1f} mm at real size; collision potential from the filtered "
-        "Delaunay mesh (the paper's choice).",
+        f"Delaunay mesh (the paper's choice) {shadow}.",
+        "pen.: the deepest point of each final hand inside the full YCB mesh (1 mm sampling of the "
+        f"hand's collision geometry); target: none deeper than {1000 * PENETRATION_LIMIT:g} mm.",
         "GLI columns here are counts of hypotheses.",
     ]
+    if config.verify is not None:
+        notes.append("verification (caged, held): against the full YCB mesh, its own convex pieces and mass.")
     for r in runs:
         if r.note:
             notes.append(f"{r.label}: {r.note}")

@@ -19,7 +19,8 @@ class RunRecord:
     rejected, hypotheses; max_gli (n,) the max Gauss linking of each hypothesis, smoothed_gli
     (n,) its GLI with the smoothed loop (``topo_drake.smoothing``; NaN: not smoothed), tries (n,)
     its controller runs (``topo_drake.retry``); loops: per
-    loop its length (m), vertices, inner diameter (m) and graspable flag. ``result`` (the
+    loop its length (m), vertices, inner diameter (m) and graspable flag; penetration: per
+    hypothesis its deepest penetration of a reference mesh (real-mug). ``result`` (the
     GraspResult), ``loops_result`` and ``points`` (N,3) stay in memory for the figures.
     """
 
@@ -42,6 +43,7 @@ class RunRecord:
     seconds: float = 0.0
     note: str = ""
     verification: dict = field(default_factory=dict)
+    penetration: list = field(default_factory=list)
     hand: str = ""
     result: object = field(default=None, repr=False)
     loops_result: object = field(default=None, repr=False)

@@ -44,13 +44,23 @@ def find_cloud_loops(points, config: ExperimentConfig, min_diameter: float | Non
 
 
 def grasp_run(
-    label: str, name: str, scale: float, points, loops_result, mesh, approach: str, config: ExperimentConfig
+    label: str,
+    name: str,
+    scale: float,
+    points,
+    loops_result,
+    mesh,
+    approach: str,
+    config: ExperimentConfig,
+    decomposition=None,
 ) -> RunRecord:
     """Procedure 1 on one cloud with the config's grasp options, as a RunRecord.
 
     Args:
         points: (N,3) m. loops_result: its LoopsResult. mesh: trimesh for the collision
             potential, or None for the filtered Delaunay boundary surface (the paper's real mug).
+        decomposition: the collision pieces (``ConvexDecomposition``) when the caller has
+            them (default: V-HACD of the collision mesh).
     A cloud without a graspable loop gives a record with zero start poses and the reason in
     ``note`` (an experiment reports it rather than failing).
     """
@@ -89,6 +99,7 @@ def grasp_run(
             max_segment_length=config.segment(),
             stop_rule=config.stop_rule(),
             verify=config.verify,
+            decomposition=decomposition,
         )
     except NoLoopsError as exc:
         rec.note = str(exc)

@@ -1,0 +1,220 @@
+"""The shadow of a partial view and the penetration measure, on constructed views with known
+answers: a ball and a box seen from one side, a round bar's width, a hand pushed into the
+unseen back of a ball, and the penetration of a hand into a box and into the YCB mug
+against independent signed distances (Drake's, trimesh's)."""
+
+import numpy as np
+import pytest
+
+from topo_drake.collision import ConvexDecomposition
+from topo_drake.errors import ParameterError
+from topo_drake.penetration import MeshSolid, hand_penetration, hand_points
+from topo_drake.shadow import (
+    ShadowParams,
+    inside_pieces,
+    shadow_pieces,
+    view_rays,
+    width_depths,
+    with_shadow,
+)
+
+R = 0.06  # ball radius (m)
+CAMERA = np.array([0.0, -0.5, 0.0])
+
+
+def camera_view(inside, camera, half_width, n=160, far=1.0):
+    """What a depth camera at ``camera`` (3,) looking along +y sees of the solid ``inside``
+    (points (K,3) -> (K,) bool): the first hit of each ray of an n x n pixel grid spanning
+    +-half_width (tangent units), found by marching 0.5 mm steps then bisection. (M,3) m."""
+    s = np.linspace(-half_width, half_width, n)
+    a, b = np.meshgrid(s, s, indexing="ij")
+    d = np.column_stack([a.ravel(), np.ones(a.size), b.ravel()])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    ts = np.arange(0.0, far, 0.0005)
+    hit = np.full(len(d), np.nan)
+    for k in range(0, len(d), 1000):
+        block = d[k : k + 1000]
+        occ = inside((camera + ts[None, :, None] * block[:, None, :]).reshape(-1, 3)).reshape(len(block), -1)
+        first = np.where(occ.any(axis=1), occ.argmax(axis=1), -1)
+        hit[k : k + 1000] = np.where(first > 0, ts[np.maximum(first, 1)], np.nan)
+    ok = np.isfinite(hit)
+    lo, hi = hit[ok] - 0.0005, hit[ok]
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        occ = inside(camera + mid[:, None] * d[ok])
+        hi, lo = np.where(occ, mid, hi), np.where(occ, lo, mid)
+    return camera + hi[:, None] * d[ok]
+
+
+def ball_view(n=120, radius=R, camera=CAMERA):
+    """The camera's view (M,3) of a ball of ``radius`` at the origin."""
+    return camera_view(lambda q: np.linalg.norm(q, axis=1) < radius, camera, 0.14, n, far=0.6)
+
+
+def test_ball_shadow_covers_the_unseen_back_and_not_the_free_front():
+    seen = ball_view()
+    pieces = shadow_pieces(seen, CAMERA, ShadowParams(depth=2 * R, patch=0.015))
+    assert 20 < len(pieces) < 400
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-R, R, size=(6000, 3))
+    inner = q[np.linalg.norm(q, axis=1) < R - 0.003]  # the whole ball lies within 2R of its front
+    assert inside_pieces(pieces, inner).all()
+    # in front of each seen point along its ray: free space the camera saw
+    r = view_rays(seen, CAMERA)
+    front = np.vstack([seen - t * r for t in (0.001, 0.005, 0.02, 0.1)])
+    assert not inside_pieces(pieces, front).any()
+    # beside the ball, outside its silhouette: free
+    side = np.array([[R + 0.01, 0.0, 0.0], [0.0, 0.0, -R - 0.01], [-R - 0.02, 0.05, 0.03]])
+    assert not inside_pieces(pieces, side).any()
+
+
+def test_the_depth_bounds_the_shadow():
+    """A box 4 cm deep seen face-on with a 2 cm shadow: the first 2 cm behind the face are
+    covered, the back half is not."""
+    rng = np.random.default_rng(2)
+    camera = np.array([0.0, -2.0, 0.0])  # far: the rays are nearly parallel to +y
+    half = np.array([0.05, 0.02, 0.03])
+    face = camera_view(lambda q: np.all(np.abs(q) < half, axis=1), camera, 0.03, 120, far=2.1)
+    assert np.allclose(face[:, 1], -0.02, atol=1e-6)  # only the front face is seen
+    pieces = shadow_pieces(face, camera, ShadowParams(depth=0.02, patch=0.015))
+    inner = np.column_stack([rng.uniform(-0.045, 0.045, 1000), rng.uniform(-0.02, 0.02, 1000), rng.uniform(-0.025, 0.025, 1000)])
+    covered = inside_pieces(pieces, inner)
+    assert covered[inner[:, 1] < -0.0015].all()
+    assert not covered[inner[:, 1] > 0.0015].any()
+    assert not inside_pieces(pieces, face + [0.0, -0.002, 0.0]).any()  # in front of the face
+
+
+def test_margin_reaches_in_front_by_the_margin_only():
+    seen = ball_view()
+    r = view_rays(seen, CAMERA)
+    pieces = shadow_pieces(seen, CAMERA, ShadowParams(depth=0.02, margin=0.003, patch=0.015))
+    assert inside_pieces(pieces, seen - 0.002 * r, tol=1e-9).mean() > 0.99
+    assert not inside_pieces(pieces, seen - 0.006 * r).any()
+
+
+def test_widths_of_a_round_bar_and_of_a_ball():
+    """A bar 2 cm thick seen from the side is 2 cm wide (one pixel of the drawing is twice the
+    points' image spacing); a ball is as wide as its diameter."""
+    camera = np.array([0.0, -0.5, 0.0])
+    bar = camera_view(lambda q: (np.hypot(q[:, 1], q[:, 2]) < 0.01) & (np.abs(q[:, 0]) < 0.15), camera, 0.35, 200)
+    w = width_depths(bar, camera, ratio=1.0)
+    middle = np.abs(bar[:, 0]) < 0.1
+    assert np.median(w[middle]) == pytest.approx(0.02, rel=0.25)
+    assert np.percentile(w[middle], 5) > 0.012
+    d = width_depths(bar, camera, ratio=2.0)
+    assert np.median(d[middle]) == pytest.approx(2 * np.median(w[middle]), rel=1e-6)
+    wb = width_depths(ball_view(), CAMERA, ratio=1.0)
+    assert np.median(wb) == pytest.approx(2 * R, rel=0.15)
+
+
+def test_a_hole_seen_through_keeps_its_width_and_stays_open():
+    """A ring (major radius 5 cm, bar 1 cm) seen face-on: the bar is 1 cm wide, not the ring's
+    size, and the hole's axis is free of shadow."""
+    camera = np.array([0.0, -0.6, 0.0])
+
+    def torus(q):
+        return np.hypot(np.hypot(q[:, 0], q[:, 2]) - 0.05, q[:, 1]) < 0.005
+
+    ring = camera_view(torus, camera, 0.1, 200, far=0.7)
+    w = width_depths(ring, camera, ratio=1.0)
+    assert np.median(w) == pytest.approx(0.01, rel=0.4)
+    pieces = shadow_pieces(ring, camera)
+    axis = np.column_stack([np.zeros(50), np.linspace(-0.05, 0.2, 50), np.zeros(50)])
+    assert not inside_pieces(pieces, axis).any()
+    assert inside_pieces(pieces, np.array([[0.05, 0.0, 0.0], [0.0, 0.003, -0.05]])).all()
+
+
+def test_bad_parameters():
+    with pytest.raises(ParameterError, match="shadow depth"):
+        ShadowParams(depth=-1.0).check()
+    with pytest.raises(ParameterError, match="shadow patch must be positive"):
+        ShadowParams(patch=0.0).check()
+    assert shadow_pieces(ball_view(), CAMERA, ShadowParams(depth=0.0)) == []
+
+
+# ----------------------------------------------------------------------------- hands
+
+
+@pytest.fixture(scope="module")
+def ball_and_hand():
+    import trimesh
+
+    from topo_drake.scene import HandScene
+
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=R)
+    seen = ball_view()
+    deep = shadow_pieces(seen, CAMERA, ShadowParams(depth=2 * R, patch=0.015))
+    thin = shadow_pieces(seen, CAMERA, ShadowParams(depth=0.002, patch=0.015))  # the seen surface alone
+    base = ConvexDecomposition(pieces=[], key="none", params={}, seconds=0.0)
+    scenes = {
+        name: HandScene(ball, hand="barrett", decomposition=with_shadow(base, p))
+        for name, p in (("shadow", deep), ("seen", thin))
+    }
+    return ball, scenes, HandScene(None, hand="barrett")
+
+
+def test_a_hand_in_the_unseen_back_collides_with_the_shadow(ball_and_hand):
+    from pydrake.math import RigidTransform
+
+    ball, scenes, hand_only = ball_and_hand
+    u = hand_only.hand.open_u
+    # push the hand into the ball's back until it penetrates the true ball by 5-15 mm
+    solid = MeshSolid(ball.vertices, ball.faces)
+    for y in np.linspace(R + 0.06, -0.02, 200):  # the palm origin from behind the ball
+        X = RigidTransform(np.array([0.0, y, 0.0]))
+        pen = hand_penetration(hand_only, solid, X, u, spacing=0.002)
+        if pen.depth > 0.005:
+            break
+    assert 0.005 < pen.depth < 0.015
+    scenes["shadow"].set_configuration(X, u)
+    assert scenes["shadow"].signed_distance(0.0).min_distance < -0.003
+    scenes["seen"].set_configuration(X, u)
+    sd = scenes["seen"].signed_distance(0.01)
+    assert len(sd.distances) == 0 or sd.min_distance > 0.0  # the seen surface alone misses it
+
+
+def test_penetration_into_a_box_matches_drake(ball_and_hand):
+    """A hand lowered into a large box: the deepest sampled point (1 mm grid) against Drake's
+    signed distance to the box as one convex piece (exact for convex shapes)."""
+    import trimesh
+    from pydrake.math import RigidTransform
+
+    from topo_drake.scene import HandScene
+
+    box = trimesh.creation.box(extents=[0.6, 0.6, 0.2])
+    box.apply_translation([0.0, 0.0, -0.1])  # top face at z = 0
+    dec = ConvexDecomposition(pieces=[np.asarray(box.vertices)], key="box", params={}, seconds=0.0)
+    scene = HandScene(box, hand="barrett", decomposition=dec)
+    _, _, hand_only = ball_and_hand
+    solid = MeshSolid(box.vertices, box.faces)
+    u = hand_only.hand.open_u
+    hand_only.set_configuration(RigidTransform(), u)
+    lowest = min(p[:, 2].min() for p in hand_points(hand_only).values())
+    for depth in (0.0005, 0.003, 0.012):
+        X = RigidTransform(np.array([0.0, 0.0, -lowest - depth]))
+        pen = hand_penetration(hand_only, solid, X, u)
+        scene.set_configuration(X, u)
+        drake = -scene.signed_distance(0.0).min_distance
+        assert pen.depth == pytest.approx(depth, abs=0.0009)
+        assert drake == pytest.approx(depth, abs=1e-4)
+
+
+def test_mug_depth_agrees_with_trimesh():
+    """The depth inside the YCB mug (open3d) against trimesh's signed distance (closest
+    triangle and its own inside test) at points around the handle and the wall."""
+    import trimesh
+
+    from topo_drake.objects.library import get_mesh
+    from topo_drake.penetration import solid_part
+
+    mug = solid_part(get_mesh("ycb_mug"))
+    solid = MeshSolid(mug.vertices, mug.faces)
+    rng = np.random.default_rng(5)
+    on = mug.sample(600, seed=6)
+    q = on + rng.normal(0.0, 0.003, size=on.shape)
+    ours = solid.depth(q)
+    theirs = np.maximum(0.0, trimesh.proximity.signed_distance(mug, q))  # trimesh: positive inside
+    assert np.mean(ours > 0) > 0.2
+    clear = np.abs(theirs - ours) < 1e-5
+    assert clear.mean() > 0.98
+    assert np.allclose(solid.signed_distance(q)[clear & (ours > 0)], -ours[clear & (ours > 0)], atol=1e-6)

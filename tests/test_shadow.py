@@ -3,6 +3,8 @@ answers: a ball and a box seen from one side, a round bar's width, a hand pushed
 unseen back of a ball, and the penetration of a hand into a box and into the YCB mug
 against independent signed distances (Drake's, trimesh's)."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -22,15 +24,16 @@ R = 0.06  # ball radius (m)
 CAMERA = np.array([0.0, -0.5, 0.0])
 
 
-def camera_view(inside, camera, half_width, n=160, far=1.0):
+def camera_view(inside, camera, half_width, n=160, far=1.0, near=0.0):
     """What a depth camera at ``camera`` (3,) looking along +y sees of the solid ``inside``
     (points (K,3) -> (K,) bool): the first hit of each ray of an n x n pixel grid spanning
-    +-half_width (tangent units), found by marching 0.5 mm steps then bisection. (M,3) m."""
+    +-half_width (tangent units), found by marching 0.5 mm steps from ``near`` to ``far`` (m)
+    then bisection. (M,3) m."""
     s = np.linspace(-half_width, half_width, n)
     a, b = np.meshgrid(s, s, indexing="ij")
     d = np.column_stack([a.ravel(), np.ones(a.size), b.ravel()])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    ts = np.arange(0.0, far, 0.0005)
+    ts = np.arange(near, far, 0.0005)
     hit = np.full(len(d), np.nan)
     for k in range(0, len(d), 1000):
         block = d[k : k + 1000]
@@ -46,9 +49,14 @@ def camera_view(inside, camera, half_width, n=160, far=1.0):
     return camera + hi[:, None] * d[ok]
 
 
-def ball_view(n=120, radius=R, camera=CAMERA):
-    """The camera's view (M,3) of a ball of ``radius`` at the origin."""
-    return camera_view(lambda q: np.linalg.norm(q, axis=1) < radius, camera, 0.14, n, far=0.6)
+@functools.cache
+def _ball_view():
+    return camera_view(lambda q: np.linalg.norm(q, axis=1) < R, CAMERA, 0.14, 120, far=0.5, near=0.43)
+
+
+def ball_view():
+    """The camera's view (M,3) of the ball of radius R at the origin."""
+    return _ball_view().copy()
 
 
 def test_ball_shadow_covers_the_unseen_back_and_not_the_free_front():
@@ -74,10 +82,12 @@ def test_the_depth_bounds_the_shadow():
     rng = np.random.default_rng(2)
     camera = np.array([0.0, -2.0, 0.0])  # far: the rays are nearly parallel to +y
     half = np.array([0.05, 0.02, 0.03])
-    face = camera_view(lambda q: np.all(np.abs(q) < half, axis=1), camera, 0.03, 120, far=2.1)
+    face = camera_view(lambda q: np.all(np.abs(q) < half, axis=1), camera, 0.03, 120, far=2.0, near=1.97)
     assert np.allclose(face[:, 1], -0.02, atol=1e-6)  # only the front face is seen
     pieces = shadow_pieces(face, camera, ShadowParams(depth=0.02, patch=0.015))
-    inner = np.column_stack([rng.uniform(-0.045, 0.045, 1000), rng.uniform(-0.02, 0.02, 1000), rng.uniform(-0.025, 0.025, 1000)])
+    inner = np.column_stack(
+        [rng.uniform(-0.045, 0.045, 1000), rng.uniform(-0.02, 0.02, 1000), rng.uniform(-0.025, 0.025, 1000)]
+    )
     covered = inside_pieces(pieces, inner)
     assert covered[inner[:, 1] < -0.0015].all()
     assert not covered[inner[:, 1] > 0.0015].any()
@@ -85,18 +95,24 @@ def test_the_depth_bounds_the_shadow():
 
 
 def test_margin_reaches_in_front_by_the_margin_only():
+    """A 3 mm margin: the shadow starts 2 mm in front of the seen points, and covers no free
+    point farther than 3 mm from the ball."""
     seen = ball_view()
     r = view_rays(seen, CAMERA)
     pieces = shadow_pieces(seen, CAMERA, ShadowParams(depth=0.02, margin=0.003, patch=0.015))
     assert inside_pieces(pieces, seen - 0.002 * r, tol=1e-9).mean() > 0.99
-    assert not inside_pieces(pieces, seen - 0.006 * r).any()
+    front = np.vstack([seen - t * r for t in (0.004, 0.006, 0.01, 0.02)])
+    gap = np.linalg.norm(front, axis=1) - R  # distance to the ball (m)
+    assert not inside_pieces(pieces, front[gap > 0.003]).any()  # nothing farther than the margin
 
 
 def test_widths_of_a_round_bar_and_of_a_ball():
     """A bar 2 cm thick seen from the side is 2 cm wide (one pixel of the drawing is twice the
     points' image spacing); a ball is as wide as its diameter."""
     camera = np.array([0.0, -0.5, 0.0])
-    bar = camera_view(lambda q: (np.hypot(q[:, 1], q[:, 2]) < 0.01) & (np.abs(q[:, 0]) < 0.15), camera, 0.35, 200)
+    bar = camera_view(
+        lambda q: (np.hypot(q[:, 1], q[:, 2]) < 0.01) & (np.abs(q[:, 0]) < 0.15), camera, 0.35, 200, 0.6, 0.48
+    )
     w = width_depths(bar, camera, ratio=1.0)
     middle = np.abs(bar[:, 0]) < 0.1
     assert np.median(w[middle]) == pytest.approx(0.02, rel=0.25)
@@ -115,7 +131,7 @@ def test_a_hole_seen_through_keeps_its_width_and_stays_open():
     def torus(q):
         return np.hypot(np.hypot(q[:, 0], q[:, 2]) - 0.05, q[:, 1]) < 0.005
 
-    ring = camera_view(torus, camera, 0.1, 200, far=0.7)
+    ring = camera_view(torus, camera, 0.1, 200, far=0.61, near=0.59)
     w = width_depths(ring, camera, ratio=1.0)
     assert np.median(w) == pytest.approx(0.01, rel=0.4)
     pieces = shadow_pieces(ring, camera)
@@ -218,3 +234,37 @@ def test_mug_depth_agrees_with_trimesh():
     clear = np.abs(theirs - ours) < 1e-5
     assert clear.mean() > 0.98
     assert np.allclose(solid.signed_distance(q)[clear & (ours > 0)], -ours[clear & (ours > 0)], atol=1e-6)
+
+
+def test_real_mug_reports_each_hypothesis_penetration(ball_and_hand):
+    """The experiment's check against the true mesh: each hypothesis's deepest penetration,
+    and the table's count over 2 mm and maximum (a box as the true mesh, hands lowered into
+    it by known depths)."""
+    from types import SimpleNamespace
+
+    import trimesh
+    from pydrake.math import RigidTransform
+
+    from topo_drake.experiments.config import ExperimentConfig
+    from topo_drake.experiments.real_mug import _penetration_columns, check_against_mesh
+    from topo_drake.hypotheses import GraspHypothesis
+    from topo_drake.poses import pose_to_list
+
+    box = trimesh.creation.box(extents=[0.6, 0.6, 0.2])
+    box.apply_translation([0.0, 0.0, -0.1])
+    _, _, hand_only = ball_and_hand
+    u = [float(x) for x in hand_only.hand.open_u]
+    hand_only.set_configuration(RigidTransform(), u)
+    lowest = min(p[:, 2].min() for p in hand_points(hand_only).values())
+    hyps = []
+    for i, depth in enumerate((-0.01, 0.001, 0.004)):
+        X = RigidTransform(np.array([0.0, 0.0, -lowest - depth]))
+        hyps.append(
+            GraspHypothesis(loop=0, segment=i, approach="straight", accepted=True, pose=pose_to_list(X), u=u)
+        )
+    record = SimpleNamespace(result=SimpleNamespace(hypotheses=hyps), penetration=[], verification={})
+    check_against_mesh(record, box, ExperimentConfig(hand="barrett"))
+    depths = [p["depth_mm"] for p in record.penetration]
+    assert depths == pytest.approx([0.0, 1.0, 4.0], abs=0.9)
+    cols = _penetration_columns(record)
+    assert cols["pen. > 2 mm"] == 1 and cols["max pen. (mm)"] == pytest.approx(4.0, abs=0.9)

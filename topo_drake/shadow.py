@@ -47,9 +47,9 @@ class ShadowParams:
     cloud's largest extent (``width_depths``); patch: voxel edge grouping the prisms into
     convex pieces (m); bridge: the longest triangle edge of the seen surface (m). patch and
     bridge None: 6 and 5 times the median spacing of the seen points. margin: the shadow
-    starts this far in front of each seen point (m), the sensor's depth noise: a point
-    measured behind the true surface would otherwise leave the surface's first millimetres
-    outside the shadow."""
+    starts this far in front of each seen point, along its ray and along the axes (m), the
+    sensor's noise sigma: a point measured behind the true surface would otherwise leave the
+    surface's first millimetres outside the shadow."""
 
     depth: float | None = None
     ratio: float = 2.0
@@ -119,9 +119,10 @@ def width_depths(points, camera, ratio: float = 2.0, triangles=None) -> np.ndarr
     of the view it belongs to, at most the seen cloud's largest extent (``cloud_extent``).
 
     The seen surface's triangles ((T,3) point indices; default ``seen_triangles`` with a
-    bridge of 5 times the points' spacing) are drawn into an image of one pixel per median
-    image spacing (with the points themselves), so the
-    drawn region is solid where the surface is and open where the camera sees through a hole;
+    bridge of 5 times the points' spacing) are drawn into an image of a pixel per twice the
+    median image spacing (with the points themselves; cracks up to two pixels wide, where a
+    sparse or noisy patch lost its triangles, closed), so the drawn region is solid where the
+    surface is and open where the camera sees through a hole;
     a point's width is its pixel's local thickness, the diameter of the largest disc inside
     the region that covers the pixel (on a bar its width, on a body its smaller side), in
     metres at the point's depth. The assumption: no part of the object reaches deeper behind
@@ -138,10 +139,10 @@ def width_depths(points, camera, ratio: float = 2.0, triangles=None) -> np.ndarr
     uv, z = image_coordinates(p, camera)
     tri = seen_triangles(p, camera, 5.0 * point_spacing(p)) if triangles is None else triangles
     d, _ = cKDTree(uv).query(uv, k=2)
-    pixel = max(float(np.median(d[:, 1])), 1e-9)
-    lo = uv.min(axis=0) - 2 * pixel
+    pixel = max(2.0 * float(np.median(d[:, 1])), 1e-9)
+    lo = uv.min(axis=0) - 4 * pixel
     ij = np.floor((uv - lo) / pixel).astype(np.int64)
-    shape = tuple(ij.max(axis=0) + 3)
+    shape = tuple(ij.max(axis=0) + 5)
     mask = np.zeros(shape, dtype=bool)
     mask[ij[:, 0], ij[:, 1]] = True
     if len(tri):  # each triangle drawn through a barycentric lattice finer than a pixel
@@ -154,6 +155,7 @@ def width_depths(points, camera, ratio: float = 2.0, triangles=None) -> np.ndarr
             q = np.einsum("lc,tcd->tld", w, uv[chunk]).reshape(-1, 2)
             qi = np.floor((q - lo) / pixel).astype(np.int64)
             mask[qi[:, 0], qi[:, 1]] = True
+    mask |= ndimage.binary_closing(mask, structure=np.ones((5, 5), bool))  # cracks of 2 pixels
     inner = ndimage.distance_transform_edt(mask)  # pixels to the nearest pixel outside
     thickness = np.zeros(shape)
     for radius in range(1, int(np.ceil(inner.max())) + 1):  # discs of growing radius
@@ -191,7 +193,9 @@ def seen_triangles(points, camera, bridge: float) -> np.ndarray:
         tri = Delaunay(uv).simplices
     except (QhullError, ValueError):
         return np.zeros((0, 3), dtype=np.int64)
-    edges = np.stack([p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 1]], p[tri[:, 0]] - p[tri[:, 2]]], 1)
+    edges = np.stack(
+        [p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 1]], p[tri[:, 0]] - p[tri[:, 2]]], 1
+    )
     return tri[np.linalg.norm(edges, axis=2).max(axis=1) <= bridge]
 
 
@@ -204,8 +208,8 @@ def shadow_pieces(points, camera, params: ShadowParams | None = None) -> list[np
         params: ``ShadowParams`` (default: depths from the widths, patch from the spacing).
     Returns:
         One piece per voxel of edge ``patch`` holding a seen point or a triangle's centroid:
-        the hull of the segments [p_i - margin r_i, p_i + depth_i r_i] of its points and of
-        its triangles' corners. Empty for a depth of 0 (no shadow).
+        the hull of the segments [p_i - margin r_i, p_i + depth_i r_i] (and of p_i +- margin
+        along the axes) of its points and of its triangles' corners. Empty for a depth of 0.
     """
     params = (params or ShadowParams()).check()
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -222,6 +226,11 @@ def shadow_pieces(points, camera, params: ShadowParams | None = None) -> list[np
     rays = view_rays(p, camera)
     far = p + depth[:, None] * rays
     near = p - params.margin * rays
+    if params.margin > 0:  # the noise is not along the ray only: the near ends widened by it
+        offsets = params.margin * np.vstack([np.eye(3), -np.eye(3)])
+        near = np.concatenate([near[:, None, :], p[:, None, :] + offsets[None]], axis=1)  # (N,7,3)
+    else:
+        near = near[:, None, :]
     # (key, point) pairs: each point in its own voxel, each triangle's corners in its centroid's
     tri_keys = np.floor(p[tri].mean(axis=1) / h).astype(np.int64)
     keys = np.vstack([np.floor(p / h).astype(np.int64), np.repeat(tri_keys, 3, axis=0)])
@@ -231,7 +240,7 @@ def shadow_pieces(points, camera, params: ShadowParams | None = None) -> list[np
     pad = max(1e-4, 0.25 * spacing)
     pieces = []
     for group in np.split(pairs[:, 3], starts):
-        pieces.append(_hull_vertices(np.vstack([near[group], far[group]]), pad))
+        pieces.append(_hull_vertices(np.vstack([near[group].reshape(-1, 3), far[group]]), pad))
     return pieces
 
 

@@ -266,6 +266,9 @@ def inside_pieces(pieces: list[np.ndarray], points, tol: float = 0.0) -> np.ndar
     q = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     out = np.zeros(len(q), dtype=bool)
     for piece in pieces:
+        near = np.flatnonzero(np.all((q >= piece.min(axis=0) - tol) & (q <= piece.max(axis=0) + tol), axis=1))
+        if len(near) == 0:
+            continue
         eq = ConvexHull(piece).equations  # (f, 4): n . x + b <= 0 inside, n unit
-        out |= np.all(q @ eq[:, :3].T + eq[:, 3] <= tol, axis=1)
+        out[near] |= np.all(q[near] @ eq[:, :3].T + eq[:, 3] <= tol, axis=1)
     return out

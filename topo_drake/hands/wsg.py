@@ -31,7 +31,9 @@ How it grasps: it approaches along the loop plane's normal V_i2 (``start_axis``)
 spread along V_i1, so that one finger passes through the hole beside the bar and the other
 outside it; the grasp target is moved from the bar's inner face to its middle
 (``centre_on_bar``), and the opening keeps its pre-shape (40 mm) while the palm moves (the
-scenario's zero finger speed) until auto-grasp closes it onto the bar.
+scenario's zero finger speed) until auto-grasp closes it onto the bar by the "parallel" rule
+(``closing_rule``): both fingers close until one is blocked by the bar, then the palm follows
+that finger while the other closes, so the bar ends pinched between both pads.
 """
 
 from __future__ import annotations

@@ -95,3 +95,21 @@ def test_on_the_cup_the_smoothed_score_raises_a_grasp_of_the_true_centre_line(cu
     assert hyp.max_gauss_linking < 1.0 <= np.abs(linking_scores(curves, _handle_centre_line())).max()
     score_smoothed([hyp], smoothed_loops(loops, chosen, cloud.points, cloud.mesh))
     assert hyp.gauss_linking_smoothed >= 1.0 > hyp.max_gauss_linking
+
+
+def test_the_pipeline_accepts_a_vertex_within_a_millimetre_of_the_surface():
+    """Cup seed 1: one vertex of the relaxed handle loop lies 0.3 mm outside the true mesh (a
+    corner cut through the 3 mm noise band); strict containment refuses it, the pipeline's
+    1 mm tolerance keeps it, and it still threads the handle."""
+    from topo_drake.smoothing import smoothed_loops
+
+    cloud = load_points("cup", seed=1)
+    loops = find_loops(cloud.points, hand_min_diameter=0.03)
+    chosen = [k for k, lp in enumerate(loops.loops) if lp.graspable]
+    strict = smooth_loop(loops.loops[chosen[0]].vertices, cloud.points, loops.epsilon, cloud.mesh.contains)
+    assert not strict.ok and "outside" in strict.reason
+    (kept,) = smoothed_loops(loops, chosen, cloud.points, cloud.mesh).values()
+    assert kept.ok
+    assert linking_numbers(kept.vertices, hole_curves("cup")) == linking_numbers(
+        loops.loops[chosen[0]].vertices, hole_curves("cup")
+    )

@@ -35,6 +35,7 @@ ITERATIONS = 40
 STEP = 0.5  # fraction of the way to the blended target per iteration
 LAPLACIAN_WEIGHT = 0.2  # of the neighbours' mean in the target (the rest: the points' centroid)
 REACH = 3.0  # the threading curve reaches this many loop extents beyond the loop
+INSIDE_TOLERANCE = 0.001  # m a smoothed vertex may lie outside the object mesh
 
 
 @dataclass
@@ -127,9 +128,14 @@ def smooth_loop(
 
 def smoothed_loops(loops_result, chosen, points, mesh=None) -> dict:
     """{loop index: SmoothedLoop} for the loops ``chosen`` of ``loops_result``: the mean shift's
-    radius is the complex's edge limit; ``mesh`` (trimesh), when watertight, is the
-    containment test."""
-    inside = mesh.contains if mesh is not None and mesh.is_watertight else None
+    radius is the complex's edge limit; ``mesh`` (trimesh), when watertight, gives the
+    containment test: a vertex counts as inside when it lies in the mesh or at most
+    ``INSIDE_TOLERANCE`` outside it (a corner of the relaxed loop cut through the noise band)."""
+    inside = None
+    if mesh is not None and mesh.is_watertight:
+        from trimesh.proximity import signed_distance
+
+        inside = lambda X: signed_distance(mesh, X) >= -INSIDE_TOLERANCE  # noqa: E731 (+: inside)
     radius = float(loops_result.epsilon)
     return {k: smooth_loop(loops_result.loops[k].vertices, points, radius, inside) for k in chosen}
 

@@ -41,4 +41,9 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   fi
   touch "$stamp"
 fi
+# compile the topology kernels (numba, cached on disk) now, not in the user's first command
+.venv/bin/python -c "import topo_drake.topology" || {
+  echo "setup: the topology kernels failed to compile (numba)" >&2
+  exit 1
+}
 echo "setup: ready ($(.venv/bin/topo-drake --version))"

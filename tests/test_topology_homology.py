@@ -86,9 +86,8 @@ def test_betti_curve_matches_pointwise():
         assert (b0, b1, b2) == _gudhi_betti(f.complex(L))
 
 
-@pytest.mark.parametrize("i", [0, 1, 2, 3, 4, 5, 8, 13])
-def test_h1_persistence_equals_gudhi(i):
-    f = DelaunayFiltration(CLOUDS[i])
+def _gudhi_h1(f) -> np.ndarray:
+    """gudhi's Z/2 H1 intervals (k, 2) of the same filtration (births < deaths), sorted."""
     st = gudhi.SimplexTree()
     for v in range(f.n_points):
         st.insert([v], 0.0)
@@ -101,7 +100,13 @@ def test_h1_persistence_equals_gudhi(i):
             st.insert(s, x)
     st.make_filtration_non_decreasing()
     st.compute_persistence(homology_coeff_field=2)
-    ref = np.array(sorted((b, d) for b, d in st.persistence_intervals_in_dimension(1) if d > b))
+    return np.array(sorted((b, d) for b, d in st.persistence_intervals_in_dimension(1) if d > b))
+
+
+@pytest.mark.parametrize("i", [0, 1, 2, 3, 4, 5, 8, 13])
+def test_h1_persistence_equals_gudhi(i):
+    f = DelaunayFiltration(CLOUDS[i])
+    ref = _gudhi_h1(f)
     P = h1_persistence(f)
     ours = np.array(sorted(zip(P.births, P.deaths)))
     assert ours.shape == ref.shape
@@ -122,19 +127,7 @@ def test_persistence_alive_counts_equal_betti_curve():
 def test_h1_persistence_of_a_uniform_blob_equals_gudhi():
     """A uniform blob: many classes, long reductions (most columns are not apparent pairs)."""
     f = DelaunayFiltration(np.random.default_rng(7).uniform(-0.05, 0.05, (600, 3)))
-    st = gudhi.SimplexTree()
-    for v in range(f.n_points):
-        st.insert([v], 0.0)
-    for arr, val in (
-        (f.edges, f.edge_length),
-        (f.triangles, f.triangle_value),
-        (f.tetrahedra, f.tetrahedron_value),
-    ):
-        for s, x in zip(arr.tolist(), val.tolist()):
-            st.insert(s, x)
-    st.make_filtration_non_decreasing()
-    st.compute_persistence(homology_coeff_field=2)
-    ref = np.array(sorted((b, d) for b, d in st.persistence_intervals_in_dimension(1) if d > b))
+    ref = _gudhi_h1(f)
     P = h1_persistence(f)
     assert len(ref) > 50
     assert np.allclose(np.array(sorted(zip(P.births, P.deaths))), ref)

@@ -274,9 +274,10 @@ def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
         client_args = ["batch", str(inputs / "tori"), "--out", str(client_out), *OPTIONS]
         client_args += ["--scenario", str(inputs / "quick.yaml"), "--seeds", "2"]
         by_client = _cli([*client_args, "--address", f"ray://127.0.0.1:{client}"], ray_tmp)
+        # the proxy's log, then each client's own server's (the one that says why it stopped)
         server_logs = "".join(
-            Path(f).read_text(errors="replace")[-2000:]
-            for f in glob.glob(f"{head_tmp}/session_*/logs/ray_client_server*.err")
+            f"\n== {Path(f).name} ==\n" + Path(f).read_text(errors="replace")[-3000:]
+            for f in sorted(glob.glob(f"{head_tmp}/session_*/logs/ray_client_server*.err"))
         )
         assert by_client.returncode == 0, by_client.stderr + server_logs
     finally:

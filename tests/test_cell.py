@@ -10,13 +10,13 @@ from the simulated object's pose.
 
 import json
 import os
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 pytest.importorskip("pydrake")
+
+from chromium import dump_dom  # noqa: E402
 
 from topo_drake.cell.scenario import load_cell_scenario  # noqa: E402
 from topo_drake.errors import InputError  # noqa: E402
@@ -460,35 +460,8 @@ def test_pick_lifts_the_cup(cup_pick):
 def test_pick_recording_opens_in_chromium(cup_pick):
     """The recording is a real Meshcat scene once the viewer's JavaScript runs (headless
     Chromium's DOM): the robot, the hand, the table and the object, with playback controls."""
-    import tempfile
-
     _, _, html = cup_pick
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)")
-    with tempfile.TemporaryDirectory() as profile:
-        proc = subprocess.run(
-            [
-                exe,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--no-first-run",
-                f"--user-data-dir={profile}",
-                "--virtual-time-budget=5000",
-                "--dump-dom",
-                html.resolve().as_uri(),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=300,
-            env={**os.environ, "HOME": profile},
-        )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    dom, text = proc.stdout, html.read_text()
+    dom, text = dump_dom(html, timeout=300), html.read_text()
     checkbox = 'class="meshcat-visibility-checkbox"'
     assert checkbox not in text and dom.count(checkbox) > 20
     names = ["iiwa", "iiwa_link_7", "hand", "palm", "f3_distal", "table", "object"]

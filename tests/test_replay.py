@@ -2,15 +2,13 @@
 when opened in headless Chromium (Debian's ``chromium``; scripts/setup.sh installs it)."""
 
 import json
-import os
-import shutil
-import subprocess
-import tempfile
 
 import numpy as np
 import pytest
 
 pytest.importorskip("pydrake")
+
+from chromium import dump_dom
 
 from topo_drake.errors import ParameterError
 from topo_drake.grasp import grasp_segment, subdivide_loop
@@ -88,40 +86,10 @@ def test_html_is_self_contained(replay_file):
     assert len(html) > 100_000  # the viewer and the scene are inlined
 
 
-def _chromium():
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        pytest.skip("Debian's chromium is not installed (scripts/setup.sh installs it)")
-    return exe
-
-
 def test_chromium_finds_the_scene(replay_file, one_grasp):
     _, path = replay_file
     system = one_grasp[2]
-    exe = _chromium()
-    with tempfile.TemporaryDirectory() as profile:
-        proc = subprocess.run(
-            [
-                exe,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--no-first-run",
-                f"--user-data-dir={profile}",
-                "--virtual-time-budget=5000",
-                "--dump-dom",
-                path.resolve().as_uri(),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=180,
-            env={**os.environ, "HOME": profile},
-        )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    dom = proc.stdout
+    dom = dump_dom(path, timeout=180)
     # the scene tree is built by the viewer's JavaScript: absent from the file, present in the DOM
     html = path.read_text()
     checkbox = 'class="meshcat-visibility-checkbox"'

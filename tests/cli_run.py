@@ -49,7 +49,7 @@ def run_main(*args, cwd=None):
     return code, out, err
 
 
-def run_cli(*args, cwd=None, timeout=300):
+def run_cli(*args, cwd=None, timeout=600):
     """The real console entry point in a subprocess; (exit status, stdout, stderr)."""
     proc = subprocess.run(
         [sys.executable, "-m", "topo_drake.cli", *map(str, args)],

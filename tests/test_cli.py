@@ -6,23 +6,13 @@ import sys
 
 import numpy as np
 import pytest
+from cli_run import run_cli
 from conftest import torus_points
 
 from topo_drake import __version__
 from topo_drake.cli import main
 
 HEAVY = ("pydrake", "open3d", "ompl")
-
-
-def run_cli(*args, timeout=300):
-    """Run the real console entry point in a subprocess; return (code, stdout, stderr)."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "topo_drake.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    return proc.returncode, proc.stdout, proc.stderr
 
 
 def test_version(capsys):

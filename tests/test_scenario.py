@@ -2,23 +2,12 @@
 key is one line naming the key and the file, exit status 2."""
 
 import json
-import subprocess
-import sys
 from importlib import resources
 
 import pytest
+from cli_run import run_cli
 
 pytest.importorskip("pydrake")
-
-
-def run_cli(*args, timeout=600):
-    proc = subprocess.run(
-        [sys.executable, "-m", "topo_drake.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    return proc.returncode, proc.stdout, proc.stderr
 
 
 def _barrett_text() -> str:

@@ -256,9 +256,10 @@ def test_batch_on_a_ray_head_by_address(reference, inputs, ray_tmp, tmp_path):
         "--temp-dir",
         head_tmp,
     ]
-    # the Ray Client server gives a new client's own server process 30 s to come up (its Python,
-    # Ray and the job's runtime_env with topo_drake); a loaded CI machine can need more
-    env = {**_env(ray_tmp), "RAY_CLIENT_SERVER_CHECK_CHANNEL_TIMEOUT_S": "300"}
+    # the Ray Client server gives a new client's own server process 30 s to answer (its Python,
+    # Ray and the job's runtime_env with topo_drake); a loaded CI machine can need more. When
+    # that process dies at start (seen under load), the CLI joins once more.
+    env = {**_env(ray_tmp), "RAY_CLIENT_SERVER_CHECK_CHANNEL_TIMEOUT_S": "120"}
     with open(log, "w") as sink:
         head = subprocess.Popen(cmd, env=env, stdout=sink, stderr=subprocess.STDOUT, start_new_session=True)
     try:

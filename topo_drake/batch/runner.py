@@ -73,7 +73,14 @@ def start_ray(address: str | None, cpus: int | None, object_store_mb: int | None
                 "py_modules": [os.path.dirname(topo_drake.__file__)],
                 **({"env_vars": env} if env else {}),
             }
-            ray.init(address=address, runtime_env=runtime_env, **common)
+            try:
+                ray.init(address=address, runtime_env=runtime_env, **common)
+            except ConnectionAbortedError:  # a Ray Client head whose server for this client died
+                if not address.startswith("ray://"):
+                    raise
+                log.warning("the Ray Client server could not start this client's session; trying once more")
+                ray.shutdown()
+                ray.init(address=address, runtime_env=runtime_env, **common)
         else:
             from topo_drake.workers import default_workers
 

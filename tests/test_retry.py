@@ -1,10 +1,12 @@
 """Retries of a grasp that does not link (``topo_drake.retry``), on the built-in cup (seed 0).
 
-Known answers from outside the retry: segment 5's run from the planned pre-grasp pose ends in
-a local minimum (GLI 0.34), and the paper's own procedure (``--approach straight``) links
-the same segment (GLI 1.06) from the paper's start, which is the first retry start; so the
-retry must link with exactly the paper's run, after 2 tries. The paper's procedure never
-retries, even where it does not link (segment 0, GLI 0.28)."""
+Known answers from outside the retry: the first retry start is the paper's own start, so on a
+segment whose run from the planned pre-grasp pose ends in a local minimum, the second try is
+exactly the paper's run (``--approach straight``) of that segment; where the paper's run links,
+the retry keeps it, after 2 tries. Which segments end in a local minimum depends on the last
+bits of floating point (BLAS kernels differ between CPUs), so the tests choose their segments
+from runs made here, and assert that the cup has them. The paper's procedure never retries,
+even where it does not link."""
 
 import json
 
@@ -43,55 +45,89 @@ def _segment(cup, segment, approach, tries):
     )
 
 
-def test_a_start_that_fails_is_retried_and_the_retry_links(cup):
+@pytest.fixture(scope="module")
+def runs(cup):
+    """Per segment of the cup: (one rrt run, the paper's straight run), made once."""
+    work, _ = cup
+    return [(_segment(cup, s, "rrt", 1), _segment(cup, s, "straight", 1)) for s in range(len(work.items))]
+
+
+def test_a_start_that_fails_is_retried_and_the_retry_links(cup, runs):
     from topo_drake.constants import GLI_LINKED
 
-    once = _segment(cup, 5, "rrt", 1)
-    paper = _segment(cup, 5, "straight", 1)
-    assert once.tries == 1 and once.max_gauss_linking < GLI_LINKED  # the local minimum
-    assert paper.max_gauss_linking >= GLI_LINKED
-    retried = _segment(cup, 5, "rrt", 4)
-    assert retried.tries == 2 and retried.start_kind == "retry"
-    assert retried.tries_gauss_linking == [once.max_gauss_linking, paper.max_gauss_linking]
-    # the kept grasp is the paper's run, bit for bit
-    assert retried.gauss_linking == paper.gauss_linking and retried.pose == paper.pose
-    assert retried.iterations == paper.iterations
-    # the recorded path leads from the first start to where the kept run began
-    assert retried.approach_path[0] == pytest.approx(retried.start_pose, abs=1e-9)
-    assert retried.approach_path[-1] == pytest.approx(paper.start_pose, abs=1e-9)
+    stuck = [s for s, (once, paper) in enumerate(runs) if once.max_gauss_linking < GLI_LINKED]
+    rescued = [s for s in stuck if runs[s][1].accepted and runs[s][1].max_gauss_linking >= GLI_LINKED]
+    assert rescued, "no cup segment ends in a local minimum that the paper's start escapes"
+    for s in rescued[:2]:
+        once, paper = runs[s]
+        assert once.tries == 1  # the local minimum
+        retried = _segment(cup, s, "rrt", 4)
+        assert retried.tries == 2 and retried.start_kind == "retry"
+        assert retried.tries_gauss_linking == [once.max_gauss_linking, paper.max_gauss_linking]
+        # the kept grasp is the paper's run, bit for bit
+        assert retried.gauss_linking == paper.gauss_linking and retried.pose == paper.pose
+        assert retried.iterations == paper.iterations
+        # the recorded path leads from the first start to where the kept run began
+        assert retried.approach_path[0] == pytest.approx(retried.start_pose, abs=1e-9)
+        assert retried.approach_path[-1] == pytest.approx(paper.start_pose, abs=1e-9)
 
 
-def test_the_retried_hypothesis_replays(cup):
+def test_every_retried_hypothesis_replays(cup, runs):
+    """Whichever try is kept (the paper's start or a start on a turned line), the replay from
+    the recorded hypothesis alone re-runs it to the same final grasp."""
+    from topo_drake.constants import GLI_LINKED
     from topo_drake.replay import grasp_trajectory
 
     work, system = cup
-    retried = _segment(cup, 5, "rrt", 4)
-    trajectory = grasp_trajectory(system, json.loads(json.dumps(retried.to_dict())), work.loop_vertices[0])
-    assert trajectory.deviation < 1e-9
+    stuck = [s for s, (once, _) in enumerate(runs) if once.max_gauss_linking < GLI_LINKED]
+    kept_tries = set()
+    for s in stuck:
+        retried = _segment(cup, s, "rrt", 4)
+        if retried.start_kind != "retry":
+            continue
+        kept = retried.tries_gauss_linking.index(retried.max_gauss_linking) + 1
+        if kept in kept_tries:
+            continue
+        kept_tries.add(kept)
+        record = json.loads(json.dumps(retried.to_dict()))
+        assert len(record["approach_goal_q"]) == system.scene.plant.num_positions()
+        trajectory = grasp_trajectory(system, record, work.loop_vertices[0])
+        assert trajectory.deviation < 1e-9, f"segment {s}, try {kept} kept"
+    assert len(kept_tries) >= 2, kept_tries  # the paper's start and a turned line at least
 
 
-def test_the_paper_procedure_does_not_retry(cup):
+def test_the_paper_procedure_does_not_retry(cup, runs):
     from topo_drake.constants import GLI_LINKED
 
-    paper = _segment(cup, 0, "straight", 4)
-    assert paper.accepted and paper.max_gauss_linking < GLI_LINKED
+    unlinked = [s for s, (_, p) in enumerate(runs) if p.accepted and p.max_gauss_linking < GLI_LINKED]
+    assert unlinked, "every accepted paper's run links on the cup"
+    paper = _segment(cup, unlinked[0], "straight", 4)
+    assert paper.max_gauss_linking == runs[unlinked[0]][1].max_gauss_linking
     assert paper.tries == 1 and paper.tries_gauss_linking == [paper.max_gauss_linking]
 
 
-def test_tries_are_bounded_and_every_retry_start_is_free(cup):
-    """Segment 3 links from no start: it takes every try it is given, keeps the largest GLI,
+def test_tries_are_bounded_and_every_retry_start_is_free(cup, runs):
+    """A segment that links from no start takes every try it is given, keeps the largest GLI,
     and each retry start keeps the planner's clearance by an independent signed distance."""
+    from topo_drake.constants import GLI_LINKED
     from topo_drake.planning import initial_configuration
     from topo_drake.planning.clearance import DEFAULT_RESOLUTION, checker_for
     from topo_drake.retry import retry_starts
 
     work, system = cup
-    for tries in (1, 3):
-        hyp = _segment(cup, 3, "rrt", tries)
-        assert hyp.tries == tries == len(hyp.tries_gauss_linking)
+    stuck = [s for s, (once, _) in enumerate(runs) if once.max_gauss_linking < GLI_LINKED]
+    used_all = []
+    for s in stuck[:4]:
+        hyp = _segment(cup, s, "rrt", 3)
+        assert 1 < hyp.tries <= 3 and len(hyp.tries_gauss_linking) == hyp.tries
+        assert hyp.tries_gauss_linking[0] == runs[s][0].max_gauss_linking  # the first run again
         assert hyp.max_gauss_linking == max(hyp.tries_gauss_linking)
+        if hyp.tries == 3 and hyp.max_gauss_linking < GLI_LINKED:
+            used_all.append(s)
+    assert used_all, "no cup segment took all 3 tries without linking"
+    segment = used_all[0]
     clearance = system.planner_options["clearance"]
-    target = work.items[3][2]
+    target = work.items[segment][2]
     q0, _ = initial_configuration(system, target)
     starts = list(retry_starts(system, target, q0, checker_for(system, clearance, DEFAULT_RESOLUTION)))
     assert len(starts) >= 3

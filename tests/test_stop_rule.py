@@ -199,33 +199,48 @@ def test_same_hypotheses_with_and_without_meshcat(torus_work):
         assert steps > want[-1]["iterations"] + 1
 
 
-#: The paper rule's runs on the cup (2100 points, seed 0, straight approach) before the
-#: converged rule existed: (segment, control iterations, stop reason, max GLI).
-CUP_PAPER_RUNS = {
-    "straight": [(0, 347, "converged", 0.28204390547357683), (1, 848, "converged", 1.2085915584596094)],
-    "rrt": [(0, 303, "converged", 0.29780836418206)],
-}
+def _paper_stop(windings, window=200, min_gain=0.01):
+    """The paper's rule (Sec. IV) read off a run's winding numbers (K, l), record 0 the start:
+    the first iteration k >= window at which no curve's winding gained min_gain turns over
+    the last window iterations; None when it never holds."""
+    for k in range(window, len(windings)):
+        if np.max(windings[k] - windings[k - window]) < min_gain:
+            return k
+    return None
 
 
-def test_paper_rule_gives_the_iterations_it_gave_before_on_the_cup():
+def test_paper_rule_stops_where_the_papers_criterion_first_holds_on_the_cup():
+    """Real controller runs on the cup (straight approach, paper's start): the run stops at
+    the first iteration where the paper's criterion holds on the windings recomputed from the
+    logged configurations, and the hypothesis reports that run's iterations."""
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.grasp import grasp_segment, prepare_segments
     from topo_drake.hands import get_hand
     from topo_drake.io import load_points
+    from topo_drake.planning import initial_configuration
     from topo_drake.topology import find_loops
 
     cloud = load_points("cup", seed=0)
     loops = find_loops(cloud.points, hand_min_diameter=get_hand("barrett").min_loop_diameter)
     chosen = [k for k, lp in enumerate(loops.loops) if lp.graspable]
-    system = None
-    for approach, runs in CUP_PAPER_RUNS.items():
-        work = prepare_segments(loops, chosen, mesh=cloud.mesh, approach=approach)
-        system = system or GraspDiagram(work.collision_mesh, decomposition=work.decomposition)
-        for segment, iterations, stop, gli in runs:
-            k, i, target, _, seed = work.items[segment]
-            rule = StopRule(kind="paper")
-            hyp = grasp_segment(
-                system, work.loop_vertices[k], k, i, target, work.surface, approach, rule, seed
-            )
-            assert (hyp.iterations, hyp.stop) == (iterations, stop), f"{approach} segment {segment}"
-            assert hyp.max_gauss_linking == pytest.approx(gli, abs=1e-9)
+    work = prepare_segments(loops, chosen, mesh=cloud.mesh, approach="straight")
+    system = GraspDiagram(work.collision_mesh, decomposition=work.decomposition)
+    rule = StopRule(kind="paper")
+    stopped = 0
+    for segment in (0, 1, 2):
+        k, i, target, _, seed = work.items[segment]
+        q0, _ = initial_configuration(system, target)
+        run = system.run(target, q0, rule)
+        iterates = system.control_iterates()
+        windings = np.array([system.task_coordinates(q, target)[:-3] for q in iterates])
+        assert len(windings) == run.iterations + 1
+        want = _paper_stop(windings)
+        if run.reason == "converged":
+            assert run.iterations == want, f"segment {segment}"
+            stopped += 1
+        else:  # stuck or the cap: the criterion never held before
+            assert want is None or want >= run.iterations, f"segment {segment}"
+        np.testing.assert_allclose(run.windings, windings[: run.index + 1], atol=1e-12)
+        hyp = grasp_segment(system, work.loop_vertices[k], k, i, target, work.surface, "straight", rule, seed)
+        assert (hyp.iterations, hyp.stop) == (run.iterations, run.reason)
+    assert stopped >= 2  # the criterion, not the cap, ended most runs

@@ -24,6 +24,8 @@ class GraspHypothesis:
     start; approach_path: the planned waypoints (poses) with ``approach`` "rrt" (the
     controller starts at the last; with ``tries`` > 1 the path to the retry start the kept run
     began at), start_kind "heuristic", "sphere" or "retry", planning_seconds;
+    approach_goal_q: with start_kind "retry", the plant positions (nq,) the kept run started
+    from (the replay's start; empty otherwise);
     u (nu,) rad; control_curves list of (n_j, 3)
     lists (m); gauss_linking (l,) of each curve with the loop; min_distance (m) hand-object;
     rank: 1 for the best hypothesis of the result (``topo_drake.ranking``; None: not ranked);
@@ -46,6 +48,7 @@ class GraspHypothesis:
     straight_line_accepted: bool = True
     start_kind: str = "heuristic"
     approach_path: list = field(default_factory=list)
+    approach_goal_q: list = field(default_factory=list)
     planning_seconds: float = 0.0
     pose: list = field(default_factory=list)
     u: list = field(default_factory=list)

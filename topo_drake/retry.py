@@ -8,7 +8,8 @@ segment links from 50 cm and not from 15 cm on the same line, or the other way r
 So where a hypothesis's GLI with its loop is below ``GLI_LINKED``, ``retry_unlinked`` runs the
 controller again from the next start of ``retry_starts``, up to ``tries`` runs in all, and
 keeps the first run that links, else the run with the largest GLI. The hypothesis records
-``tries`` (runs made) and ``tries_gauss_linking`` (each run's GLI, in order).
+``tries`` (runs made), ``tries_gauss_linking`` (each run's GLI, in order) and, when a retry
+is kept, ``approach_goal_q``: the plant positions that run started from.
 
 Retry starts (``retry_starts``), in order: the paper's start itself (the controller then makes
 the approach from 50 cm, which links more often on the cup than a run from the planner's
@@ -112,7 +113,7 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
     checker = checker_for(system, options["clearance"], DEFAULT_RESOLUTION)
     q0, _ = initial_configuration(system, target)
     begin = pose_arrays(hyp.start_pose)
-    path_of_best = None
+    path_of_best = q_of_best = None
     for n, q in enumerate(itertools.islice(retry_starts(system, target, q0, checker), 2 * tries)):
         if len(glis) >= tries:
             break
@@ -125,11 +126,12 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
         outcome = attempt(q)
         glis.append(outcome["max_gauss_linking"])
         if outcome["max_gauss_linking"] > best["max_gauss_linking"]:
-            best, path_of_best = outcome, plan
+            best, path_of_best, q_of_best = outcome, plan, q
         if linked(outcome):
             break
     if path_of_best is not None:
         hyp.approach_path = path_of_best.path_poses
+        hyp.approach_goal_q = np.asarray(q_of_best, dtype=np.float64).tolist()
         hyp.planning_seconds += float(path_of_best.planning_seconds)
         hyp.start_kind = "retry"
     return {**best, "tries": len(glis), "tries_gauss_linking": glis}

@@ -509,3 +509,115 @@ def test_experiments_take_several_hands():
     )
     assert proc.returncode == 2
     assert proc.stderr == "topo-drake: error: unknown hand 'shadow'; available: barrett, wsg\n"
+
+
+# ----------------------------------------------------------------------------- fitted pre-shape
+#: A handle-like bar 8 mm thick (x in [-4, 4] mm) beside a wall (the mug's body) 20 mm away
+#: (x >= 24 mm), both long along z; the loop runs on the bar's inner face x = +4 mm with its
+#: centre at +x (V_i1 = +x), the bar along T = +z.
+BAR_HALF, HOLE = 0.004, 0.020
+
+
+def _bar_and_wall():
+    import trimesh
+
+    bar = trimesh.creation.box(extents=[2 * BAR_HALF, 0.03, 0.2])
+    wall = trimesh.creation.box(extents=[0.04, 0.03, 0.2])
+    wall.apply_translation([BAR_HALF + HOLE + 0.02, 0.0, 0.0])
+    return bar, wall, trimesh.util.concatenate([bar, wall])
+
+
+def _box_gap(points, box):
+    """Signed distance (m) of each point (k,3) to the axis-aligned ``box`` (negative inside)."""
+    lo, hi = box.bounds
+    out = np.maximum(lo - points, points - hi)
+    outside = np.linalg.norm(np.maximum(out, 0.0), axis=1)
+    return np.where(out.max(axis=1) > 0, outside, out.max(axis=1))
+
+
+def test_pre_shape_follows_the_bar_and_stays_within_the_limits():
+    """Thin bars get narrower openings than thick ones; a hole narrower than a finger leaves the
+    smallest gap; nothing opens past the limits or the 40 mm default, nothing measured is the
+    default; the Barrett keeps its one pre-shape."""
+    from topo_drake.constants import PRESHAPE_MIN_GAP
+
+    hand = get_hand("wsg")
+    lo, hi = float(hand.u_lower[0]), float(hand.u_upper[0])
+    thin, thick = hand.pre_shape(0.004, HOLE)[0], hand.pre_shape(0.012, HOLE)[0]
+    assert thin < thick < hand.open_u[0]
+    # the pads stand (u + 5 mm - t) / 2 from the bar: half of the hole minus the 15 mm finger
+    assert (thin + 0.005 - 0.004) / 2 == pytest.approx((HOLE - 0.015) / 2)
+    narrow = hand.pre_shape(0.008, 0.010)[0]  # the finger does not fit: the smallest gap
+    assert (narrow + 0.005 - 0.008) / 2 == pytest.approx(PRESHAPE_MIN_GAP)
+    for t in (0.0, 0.001, 0.01, 0.03, 0.2, 1.0):
+        for h in (None, 0.0, 0.005, 0.02, 0.06, 1.0):
+            u = hand.pre_shape(t, h)
+            assert lo <= u[0] <= hi
+            assert u[0] <= max(hand.open_u[0], t + 2 * PRESHAPE_MIN_GAP - 0.005) + 1e-12
+    assert hand.pre_shape(0.008, 1.0)[0] == pytest.approx(hand.open_u[0])  # a wide hole: 40 mm
+    np.testing.assert_array_equal(hand.pre_shape(None, HOLE), hand.open_u)
+    np.testing.assert_array_equal(hand.pre_shape(float("nan"), HOLE), hand.open_u)
+    barrett = get_hand("barrett")
+    np.testing.assert_array_equal(barrett.pre_shape(0.004, 0.02), barrett.open_u)
+
+
+def test_fitted_pre_shape_keeps_the_finger_in_the_hole_clear_of_the_bar_and_the_wall(scene):
+    """The bar and the hole measured on the mesh, the target centred on the bar and given its
+    pre-shape: at the start orientation with the fingers across the bar, the finger in the
+    hole stands as far from the bar as from the wall (the gaps measured on the hand's own
+    collision geometry against the two boxes), both at least 2 mm; the 40 mm default pre-shape
+    puts that finger into the wall."""
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.planning.start import start_rotation
+    from topo_drake.planning.straight_line import bar_section, fitted_target
+
+    bar, wall, mesh = _bar_and_wall()
+    T, V1 = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    target = SegmentTarget(np.array([BAR_HALF, 0.0, 0.0]), T, V1, np.cross(T, V1))
+    thickness, hole = bar_section(target, mesh)
+    assert thickness == pytest.approx(2 * BAR_HALF, abs=1e-9) and hole == pytest.approx(HOLE, abs=1e-9)
+    fitted = fitted_target(target, mesh, scene.hand)
+    np.testing.assert_allclose(fitted.M, 0.0, atol=1e-9)
+    assert fitted.pre_shape[0] < 0.5 * scene.hand.open_u[0]
+    R = start_rotation(fitted, False, scene.hand)
+    # palm centre 50 mm before the bar along the approach axis: the 82 mm fingers reach past it
+    X = RigidTransform(RotationMatrix(R), fitted.M - 0.05 * fitted.V2 - R @ scene.hand.palm_centre_P)
+
+    def gaps(u):
+        import trimesh
+
+        scene.set_configuration(X, u)
+        out = {}
+        for link, m in scene.hand_meshes().items():
+            pts = np.vstack([trimesh.sample.sample_surface(m, 4000, seed=0)[0], m.vertices])
+            out[link] = (_box_gap(pts, bar).min(), _box_gap(pts, wall).min())
+        return out
+
+    fit = gaps(fitted.pre_shape)
+    inner = max(fit, key=lambda link: -fit[link][1])  # the finger nearest the wall: in the hole
+    assert inner in ("left_finger", "right_finger")
+    d_bar, d_wall = fit[inner]
+    assert d_bar == pytest.approx(d_wall, abs=3e-4)
+    assert min(min(v) for v in fit.values()) >= 0.002 - 3e-4
+    assert gaps(scene.hand.open_u)[inner][1] < -0.01  # the 40 mm pre-shape: 13.5 mm into the wall
+
+
+def test_the_start_configuration_takes_the_targets_pre_shape(torus_setup):
+    from dataclasses import replace
+
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.planning import initial_configuration
+
+    _, _, frames, system = torus_setup
+    target = replace(SegmentTarget.from_frames(frames, 0), pre_shape=np.array([0.012]))
+    _, u = system.scene.pose_u_from(initial_configuration(system, target)[0])
+    assert u[0] == pytest.approx(0.012)
+
+
+def test_a_fitted_pre_shape_needs_one_closing_length():
+    from dataclasses import replace
+
+    from topo_drake.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="fitted_pre_shape"):
+        replace(get_hand("barrett"), fitted_pre_shape=True)

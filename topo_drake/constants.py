@@ -22,6 +22,9 @@ PENETRATION_TOLERANCE = 0.001
 SAFETY_CLEARANCE = 0.0015
 #: hand-object signed distance every pose of an approach path keeps (planner)
 PLANNING_CLEARANCE = 0.005
+#: smallest gap (m) a fitted pre-shape leaves between a finger and the bar it straddles or the
+#: far side of the hole (``Hand.pre_shape``): the controllers' safety clearance and 0.5 mm
+PRESHAPE_MIN_GAP = 0.002
 #: support of the collision potential c of the task map (paper: 1 cm)
 COLLISION_DISTANCE = 0.01
 #: signed distances of a final grasp are looked up to this far (its min_distance is capped here)

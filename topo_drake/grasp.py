@@ -81,13 +81,11 @@ def grasp_segment(
     with ``tries`` > 1 and an approach that plans (``retry.RETRY_APPROACHES``), a grasp that
     does not link is tried again from other collision-free starts (``retry.retry_unlinked``)."""
     from topo_drake.planning import initial_configuration  # loads pydrake
+    from topo_drake.planning.straight_line import fitted_target  # loads pydrake
     from topo_drake.poses import pose_to_list  # loads pydrake
 
     t0 = time.perf_counter()
-    if system.hand.centre_on_bar:
-        from topo_drake.planning.straight_line import bar_centred  # loads pydrake
-
-        target = bar_centred(target, surface)
+    target = fitted_target(target, surface, system.hand)  # centred on the bar, its pre-shape
     q0, w0 = initial_configuration(system, target)
     hyp = GraspHypothesis(
         loop=k,
@@ -100,6 +98,7 @@ def grasp_segment(
             "T": target.T.tolist(),
             "V1": target.V1.tolist(),
             "V2": target.V2.tolist(),
+            **({} if target.pre_shape is None else {"pre_shape": target.pre_shape.tolist()}),
         },
     )
     q_control = approach_start(system, target, surface, approach, q0, segment_seed(seed, k, i), hyp)

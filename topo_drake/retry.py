@@ -102,7 +102,7 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
     """
     from topo_drake.planning.approach import plan_approach  # loads pydrake, OMPL
     from topo_drake.planning.clearance import DEFAULT_RESOLUTION, checker_for  # loads pydrake
-    from topo_drake.planning.start import initial_configuration  # loads pydrake
+    from topo_drake.planning.start import initial_configuration, start_u  # loads pydrake
     from topo_drake.poses import pose_arrays  # loads pydrake
 
     tries = check_tries(tries)
@@ -110,7 +110,7 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
     if linked(first) or tries == 1:
         return {**best, "tries": 1, "tries_gauss_linking": glis}
     options = system.planner_options
-    checker = checker_for(system, options["clearance"], DEFAULT_RESOLUTION)
+    checker = checker_for(system, options["clearance"], DEFAULT_RESOLUTION, start_u(system.hand, target))
     q0, _ = initial_configuration(system, target)
     begin = pose_arrays(hyp.start_pose)
     path_of_best = q_of_best = None

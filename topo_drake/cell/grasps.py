@@ -101,18 +101,20 @@ def pregrasp_pose(X_grasp: RigidTransform, hand, standoff: float) -> RigidTransf
     return RigidTransform(X_grasp.rotation(), X_grasp.translation() - standoff * axis)
 
 
-def open_preshape(hand, u_grasp) -> np.ndarray:
-    """The approach pre-shape (nu,): each closing coordinate opened to ``Hand.approach_open``
-    (default fully open, ``Hand.open_limit``; Barrett: the fingers straight along the
-    approach axis, so that the bar the loop runs around can pass between them on a straight
-    approach), or left where the grasp has it when that is more open; the others (Barrett:
-    spread) as in the hypothesis."""
+def open_preshape(hand, u_grasp, pre_shape=None) -> np.ndarray:
+    """The approach pre-shape (nu,): each closing coordinate opened to the hypothesis's own
+    fitted pre-shape ``pre_shape`` (nu,) when it has one (``Hand.pre_shape``, recorded in its
+    target), else to ``Hand.approach_open`` (default fully open, ``Hand.open_limit``; Barrett:
+    the fingers straight along the approach axis, so that the bar the loop runs around can
+    pass between them on a straight approach), or left where the grasp has it when that is
+    more open; the others (Barrett: spread) as in the hypothesis."""
     u = np.asarray(u_grasp, float).copy()
+    wide = hand.approach_open if pre_shape is None else np.asarray(pre_shape, float)
     for k, sign in zip(hand.closing_u, hand.closing_signs):
-        if hand.approach_open is None:
+        if wide is None:
             u[k] = hand.open_limit(k)
         else:  # the more open of the two: smaller for a +1 closing sign, larger for -1
-            u[k] = sign * min(sign * u[k], sign * float(hand.approach_open[k]))
+            u[k] = sign * min(sign * u[k], sign * float(wide[k]))
     return u
 
 

@@ -199,7 +199,8 @@ def pick(
     for r, h in enumerate(ranked):
         a = Attempt(r, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
         X_grasp = as_pose(h.pose)
-        u_open = open_preshape(hand, h.u)
+        u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
+        a._u_open = u_open
         pre = solve_ik(
             model,
             pregrasp_pose(X_grasp, hand, sc.reach.standoff),
@@ -236,7 +237,7 @@ def pick(
         t = time.perf_counter()
         bar.stage(f"plan {a.rank}")
         X_grasp = as_pose(a.pose)
-        u_open = open_preshape(hand, a.u)
+        u_open = a._u_open
         path = plan_joint_path(model, model.home, a._pre_q, u_open, sc.planner, seed + a.rank)
         a.plan = {
             "joint_path": {
@@ -358,7 +359,7 @@ def pick(
             break
     bar.close()
     for a in found:
-        for k in ("_pre_q", "_grasp_q"):
+        for k in ("_pre_q", "_grasp_q", "_u_open"):
             a.__dict__.pop(k, None)
     seconds["total"] = time.perf_counter() - t_all
     from pydrake.common.yaml import yaml_dump_typed

@@ -44,13 +44,17 @@ SMOOTH_ABS_EPS = 1e-3  # m
 class SegmentTarget:
     """The segment frame the hand wraps around (from ``topology.segment_frames``).
 
-    Attributes: M, T, V1, V2: (3,) midpoint (m) and orthonormal frame T x V1 = V2.
+    Attributes: M, T, V1, V2: (3,) midpoint (m) and orthonormal frame T x V1 = V2;
+    pre_shape: (nu,) the hand's open pre-shape for this target (``Hand.pre_shape``,
+    ``planning.straight_line.fitted_target``), or None: the hand's ``open_u``. Not part of
+    the task map's parameter (``to_vector``).
     """
 
     M: np.ndarray
     T: np.ndarray
     V1: np.ndarray
     V2: np.ndarray
+    pre_shape: np.ndarray | None = None
 
     def to_vector(self) -> np.ndarray:
         """(12,) [M, T, V1, V2], the numeric parameter of TopologyTaskMap."""

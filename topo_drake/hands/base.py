@@ -2,9 +2,10 @@
 
 A `Hand` names its model file, its actuated coordinates u (R^nu), the linear coupling map
 u -> plant joint positions (q_joints = coupling @ u, clipped to the joint limits), the limits,
-the open pre-shape, the palm frame with its approach axis and palm centre, and the control
-curves alpha_j of the paper (Sec. III-B, Fig. 3): ordered lists of frames whose ORIGINS are
-the curve's vertices (joint-frame origins and fingertip frames).
+the open pre-shape (fixed, or fitted to each grasp target's bar: ``Hand.pre_shape``), the
+palm frame with its approach axis and palm centre, and the control curves alpha_j of the
+paper (Sec. III-B, Fig. 3): ordered lists of frames whose ORIGINS are the curve's vertices
+(joint-frame origins and fingertip frames).
 
 Reduced coordinates p = (palm pose in SE(3), u); tangent ordering
 [w_palm_world (3), v_palm_world (3), u_dot (nu)] (Drake's floating-body ordering).
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from topo_drake.constants import PRESHAPE_MIN_GAP
 from topo_drake.errors import InputError, ParameterError
 from topo_drake.registry import Registry
 
@@ -67,9 +69,10 @@ class Hand:
             hand's name).
         approach_open: (nu,) or None: how far the closing coordinates open for a straight
             approach to a grasp (the robot cell's final approach; a coordinate already more
-            open in the grasp keeps its value); default None, fully open (``open_limit``).
-            Barrett: None, the fingers straight so the bar passes between them; WSG: its
-            40 mm pre-shape (fully open, 110 mm, its fingers meet the cup's body).
+            open in the grasp keeps its value) when the hypothesis has no fitted pre-shape
+            (``pre_shape``); default None, fully open (``open_limit``). Barrett: None, the
+            fingers straight so the bar passes between them; WSG: its 40 mm pre-shape (fully
+            open, 110 mm, its fingers meet the cup's body).
         min_loop_diameter: the smallest inner diameter (m) of a loop the hand can close around
             (``topology.find_loops``' hand filter); default 0 (no filter).
         closed_curves: score each control curve as a closed curve (its last vertex joined to its
@@ -100,6 +103,13 @@ class Hand:
             default 0.1).
         max_loop_diameter: the largest inner diameter (m) of a loop at the hand's scale (its
             widest span); larger loops are not holes this hand grasps (default inf).
+        fitted_pre_shape: the pre-shape of each grasp target is fitted to the bar the fingers
+            straddle and the hole beside it (``pre_shape``); default False: ``open_u`` for
+            every target. Needs one closing coordinate, a length (a parallel gripper's opening).
+        finger_width: a closing finger's width along its closing direction, pads included (m;
+            with ``fitted_pre_shape``).
+        closed_gap: the gap between the two fingers' inner surfaces at u = 0 (m; with
+            ``fitted_pre_shape``).
 
     Raises ParameterError for closing_u indices outside [0, nu) or a zero/non-finite normal
     (which is otherwise normalised).
@@ -140,6 +150,9 @@ class Hand:
     closing_step: float = field(kw_only=True)
     grasp_travel: float = 0.1
     max_loop_diameter: float = math.inf
+    fitted_pre_shape: bool = False
+    finger_width: float = 0.0
+    closed_gap: float = 0.0
 
     def __post_init__(self):
         nu = len(self.actuated_names)
@@ -195,6 +208,15 @@ class Hand:
             raise ParameterError(
                 f"hand '{self.name}': start_axis must be 'V1' or 'V2', got {self.start_axis!r}"
             )
+        if self.fitted_pre_shape and not (
+            len(closing) == 1
+            and units[closing[0]] == "m"
+            and all(math.isfinite(x) and x >= 0 for x in (self.finger_width, self.closed_gap))
+        ):
+            raise ParameterError(
+                f"hand '{self.name}': fitted_pre_shape needs one closing coordinate that is a "
+                "length and finger_width, closed_gap >= 0 metres"
+            )
         object.__setattr__(self, "closing_u", closing)  # frozen: fill in the defaults once
         object.__setattr__(self, "closing_plane_normal_P", n / norm)
         object.__setattr__(self, "closing_signs", signs)
@@ -220,6 +242,31 @@ class Hand:
         ``closed_limit``)."""
         sign = self.closing_signs[self.closing_u.index(k)]
         return float(self.u_lower[k] if sign > 0 else self.u_upper[k])
+
+    def pre_shape(self, bar_thickness: float | None = None, hole_width: float | None = None) -> np.ndarray:
+        """The open pre-shape (nu,) for a grasp target whose bar is ``bar_thickness`` thick
+        with ``hole_width`` of free space beside it (m, measured across the bar along the
+        direction the fingers close in; None: not known).
+
+        Without ``fitted_pre_shape``, or with the bar's thickness unknown: ``open_u``. Fitted
+        (a parallel gripper straddling the bar, centred on it): the inner finger stands in the
+        middle of the hole, a gap g = (hole_width - finger_width) / 2 from the bar and from the
+        hole's far side, at least ``PRESHAPE_MIN_GAP`` and at most the gap ``open_u`` leaves
+        (the widest pre-shape, also where the hole's width is unknown); the opening is then
+        bar_thickness + 2 g - closed_gap, within the limits of u.
+        """
+        u = np.array(self.open_u, dtype=float)
+        if not self.fitted_pre_shape or bar_thickness is None or not math.isfinite(bar_thickness):
+            return u
+        k = self.closing_u[0]
+        t = max(float(bar_thickness), 0.0)
+        widest = 0.5 * (float(self.open_u[k]) + self.closed_gap - t)  # the gap open_u leaves
+        gap = widest
+        if hole_width is not None and math.isfinite(hole_width):
+            gap = min(widest, 0.5 * (float(hole_width) - self.finger_width))
+        gap = max(gap, PRESHAPE_MIN_GAP)
+        u[k] = float(np.clip(t + 2.0 * gap - self.closed_gap, self.u_lower[k], self.u_upper[k]))
+        return u
 
     def add_fixed_frames(self, plant, instance) -> None:
         """Add ``fixed_frames`` (the control-curve vertices the model lacks) to the hand model
@@ -296,6 +343,9 @@ class Hand:
             "start_distance": self.start_distance,
             "pregrasp_standoffs": list(self.pregrasp_standoffs),
             "max_loop_diameter": self.max_loop_diameter,
+            "fitted_pre_shape": self.fitted_pre_shape,
+            "finger_width": self.finger_width,
+            "closed_gap": self.closed_gap,
         }
 
 

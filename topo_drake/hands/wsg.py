@@ -30,10 +30,17 @@ The windings the controller follows use the open curve.
 How it grasps: it approaches along the loop plane's normal V_i2 (``start_axis``), the fingers
 spread along V_i1, so that one finger passes through the hole beside the bar and the other
 outside it; the grasp target is moved from the bar's inner face to its middle
-(``centre_on_bar``), and the opening keeps its pre-shape (40 mm) while the palm moves (the
-scenario's zero finger speed) until auto-grasp closes it onto the bar by the "parallel" rule
+(``centre_on_bar``), and the opening keeps its pre-shape while the palm moves (the scenario's
+zero finger speed) until auto-grasp closes it onto the bar by the "parallel" rule
 (``closing_rule``): both fingers close until one is blocked by the bar, then the palm follows
 that finger while the other closes, so the bar ends pinched between both pads.
+
+The pre-shape is fitted to each grasp target (``fitted_pre_shape``, ``Hand.pre_shape``): the
+opening that puts the finger meant for the hole in its middle, from the bar's thickness and
+the hole's width measured across the bar (``planning.straight_line.bar_section``), at most
+40 mm (``OPEN_PRE_SHAPE``, also the opening where they are not measured). A real mug's handle
+(an 8.5 mm bar beside a 20 mm hole) gets about 8 mm, so the finger in the hole keeps clear of
+the mug's body; the built-in cup's handle (a 10 mm bar beside a 55 mm hole) keeps 40 mm.
 """
 
 from __future__ import annotations
@@ -63,6 +70,14 @@ OPENING_SPEED = 0.42
 #: measured from its vertex centroid on a loop that runs on the hole's surface, a lower bound
 #: of the hole's free width (the real YCB mug's handle gives 15-20 mm, its hole is 22 mm).
 MIN_LOOP_DIAMETER = FINGER_THICKNESS / 2 + PAD_INSET
+#: A finger's width along the closing direction, its tip pads included (m).
+FINGER_WIDTH = FINGER_THICKNESS / 2 + PAD_INSET
+#: The gap between the two fingers' pads at zero opening (m): u + 5 mm at opening u.
+CLOSED_GAP = 2 * (FINGER_JOINT_X - PAD_INSET)
+#: The widest pre-shape (m): the opening for a target whose bar or hole is not measured, and the
+#: most a fitted pre-shape opens beside a wide hole (fully open, 110 mm, the fingers meet the
+#: cup's body).
+OPEN_PRE_SHAPE = 0.04
 
 #: Pre-grasp stand-offs (m), palm face to M_i, in preference order: the fingers reach 82 mm
 #: past the palm face, so their tips stop 4-12 cm short of M_i.
@@ -99,7 +114,7 @@ def wsg_hand() -> Hand:
         u_lower=np.zeros(1),
         u_upper=np.array([OPENING_MAX]),
         u_velocity_limit=np.array([OPENING_SPEED]),
-        open_u=np.array([0.04]),
+        open_u=np.array([OPEN_PRE_SHAPE]),
         approach_axis_P=np.array([0.0, 1.0, 0.0]),
         palm_centre_P=np.array([0.0, PALM_FACE_Y, 0.0]),
         control_curves=(tuple(name for name, _, _ in FRAMES),),
@@ -112,11 +127,14 @@ def wsg_hand() -> Hand:
         fixed_frames=FRAMES,
         scenario="wsg",
         min_loop_diameter=MIN_LOOP_DIAMETER,
-        approach_open=np.array([0.04]),
+        approach_open=np.array([OPEN_PRE_SHAPE]),
         closed_curves=True,
         centre_on_bar=True,
         start_axis="V2",
         closing_rule="parallel",
         pregrasp_standoffs=PREGRASP_STANDOFFS,
         closing_step=CLOSING_STEP,
+        fitted_pre_shape=True,
+        finger_width=FINGER_WIDTH,
+        closed_gap=CLOSED_GAP,
     )

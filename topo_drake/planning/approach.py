@@ -1,7 +1,8 @@
 """Approach planning of the open hand to a pre-grasp pose facing segment i (OMPL, SE(3)).
 
 Beyond the paper, which asks for "a planning framework such as rapidly exploring random
-trees" in its conclusion: ``rrt_approach`` plans the open hand (a rigid body in its pre-shape)
+trees" in its conclusion: ``rrt_approach`` plans the open hand (a rigid body in the target's
+pre-shape, ``start.start_u``)
 in SE(3) with OMPL from the heuristic start, or other starts on the 50 cm sphere around M_i,
 to a pre-grasp pose facing the segment (12-20 cm from M_i for the Barrett hand, the goal
 region ``start.pregrasp_poses``); the grasp controller then starts at the path's end. Validity is
@@ -29,6 +30,7 @@ from topo_drake.planning.start import (
     initial_configuration,
     pregrasp_poses,
     sphere_start_poses,
+    start_u,
 )
 from topo_drake.planning.straight_line import straight_line_obstruction
 from topo_drake.poses import pose_arrays
@@ -252,7 +254,7 @@ def rrt_approach(
     t0 = time.perf_counter()
     c0 = ompl_solver.budget_clock()
     scene, hand = system.scene, system.scene.hand
-    checker = checker_for(system, clearance, resolution)
+    checker = checker_for(system, clearance, resolution, start_u(hand, target))
     queries0 = checker.evaluations
     q0, _ = initial_configuration(system, target)
     X0, _ = scene.pose_u_from(q0)

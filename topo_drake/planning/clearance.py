@@ -1,6 +1,7 @@
 """Clearance of the open hand from the object: valid poses and collision-free motions.
 
-The approach planner treats the open hand as a rigid body in its pre-shape. A pose is valid
+The approach planner treats the open hand as a rigid body in its pre-shape (the hand's
+``open_u``, or the pre-shape fitted to the grasp target, ``planning.start.start_u``). A pose is valid
 when Drake's hand-object signed distance keeps a clearance margin; a motion (linear
 translation + slerp rotation of the palm) is free when every pose checked along it is valid,
 with clearance-certified skipping so that only poses near the object cost a Drake query.
@@ -33,7 +34,8 @@ def hand_radius(scene, u) -> float:
 
 
 class HandClearance:
-    """Clearance of the open hand (a rigid body at ``hand.open_u``) from the object at palm poses.
+    """Clearance of the open hand (a rigid body at pre-shape ``u``, default ``hand.open_u``) from
+    the object at palm poses.
 
     ``distance(x, quat)`` is a lower bound on the hand-object signed distance (m): Drake's
     SceneGraph signed distance when the hand is within ``DISTANCE_CAP`` of the object, else the
@@ -50,16 +52,16 @@ class HandClearance:
     Args:
         system: a ``GraspDiagram`` (``signed_distance(q, max_distance)``, ``scene``) or a
             standalone ``HandScene``.
-        clearance: m. resolution: (m, rad).
+        clearance: m. resolution: (m, rad). u: (nu,) the pre-shape, or None: ``hand.open_u``.
     """
 
-    def __init__(self, system, clearance: float = PLANNING_CLEARANCE, resolution=DEFAULT_RESOLUTION):
+    def __init__(self, system, clearance: float = PLANNING_CLEARANCE, resolution=DEFAULT_RESOLUTION, u=None):
         from pydrake.math import RigidTransform
 
         self.system = system
         self.scene = system.scene if hasattr(system, "scene") else system
         hand = self.scene.hand
-        self.u = np.asarray(hand.open_u, float)
+        self.u = hand.check_u(hand.open_u if u is None else u)
         self.clearance = float(clearance)
         self.cap = float(max(DISTANCE_CAP, clearance))
         self.step, self.max_turn = float(resolution[0]), float(resolution[1])
@@ -138,12 +140,15 @@ class HandClearance:
 _CHECKERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def checker_for(system, clearance: float, resolution) -> HandClearance:
-    """One ``HandClearance`` per (system, clearance, resolution), kept while the system lives."""
-    key = (float(clearance), float(resolution[0]), float(resolution[1]))
+def checker_for(system, clearance: float, resolution, u=None) -> HandClearance:
+    """One ``HandClearance`` per (system, clearance, resolution, pre-shape u (nu,) or None:
+    ``hand.open_u``), kept while the system lives."""
+    hand = (system.scene if hasattr(system, "scene") else system).hand
+    u = hand.check_u(hand.open_u if u is None else u)
+    key = (float(clearance), float(resolution[0]), float(resolution[1]), u.tobytes())
     per_system = _CHECKERS.setdefault(system, {})
     if key not in per_system:
-        per_system[key] = HandClearance(system, clearance, resolution)
+        per_system[key] = HandClearance(system, clearance, resolution, u)
     return per_system[key]
 
 

@@ -95,22 +95,31 @@ def start_position(target, rotation: np.ndarray, hand) -> np.ndarray:
     return centre_W - rotation @ np.asarray(hand.palm_centre_P, float)
 
 
+def start_u(hand, target) -> np.ndarray:
+    """The hand's open pre-shape (nu,) for ``target``: its fitted ``pre_shape`` when it has one
+    (``straight_line.fitted_target``), else ``hand.open_u``."""
+    pre = getattr(target, "pre_shape", None)
+    return np.asarray(hand.open_u if pre is None else pre, float)
+
+
 def initial_configuration(system, target):
     """The paper's start pose for ``target``: (q (nq,), windings (l,)), the roll with the larger
     (positive) initial windings.
 
     Args:
         system: ``GraspDiagram`` (its scene, hand and ``task_coordinates``).
-        target: ``SegmentTarget``; the palm centre starts ``hand.start_distance`` from M_i.
+        target: ``SegmentTarget``; the palm centre starts ``hand.start_distance`` from M_i,
+            the hand in the target's pre-shape (``start_u``).
     """
     from pydrake.math import RigidTransform, RotationMatrix
 
     hand = system.hand
+    u = start_u(hand, target)
     best = None
     for flip in (False, True):
         R = start_rotation(target, flip, hand)
         x = start_position(target, R, hand)
-        q = system.scene.q_from(RigidTransform(RotationMatrix(R), x), hand.open_u)
+        q = system.scene.q_from(RigidTransform(RotationMatrix(R), x), u)
         w = system.task_coordinates(q, target)[: len(hand.control_curves)]
         if best is None or w.min() > best[1].min():
             best = (q, w)

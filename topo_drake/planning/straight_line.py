@@ -82,24 +82,76 @@ def _beyond_own_bar(dist: np.ndarray, exits: np.ndarray) -> np.ndarray:
     return dist[k + 1 :] if leaving[k] else dist[k:]
 
 
-def bar_centred(target, mesh, max_thickness: float = 0.04):
-    """The segment frame ``target`` with M_i moved to the middle of the bar the loop runs round.
+#: The farthest (m) a bar's thickness or its hole's width is looked for across the bar.
+MAX_BAR_THICKNESS = 0.04
+MAX_HOLE_WIDTH = 0.1
 
-    The shortest loop runs on the hole's surface, so M_i lies on the inner face of the bar
-    (the side towards the loop's centre, +V_i1). The ray from just inside the hole through M_i
-    along -V_i1 crosses the bar and leaves it at its first exit from the solid (``mesh``
-    triangles facing outwards); M_i moves half that thickness along -V_i1. A hand whose fingers
-    straddle the bar (``Hand.centre_on_bar``) is then centred on it. No exit within
-    ``max_thickness`` (m): ``target`` unchanged.
-    """
-    from dataclasses import replace
 
-    M, d = np.asarray(target.M, float), -np.asarray(target.V1, float)
-    origin = M - OWN_GAP * d
+def _first_hits(mesh, origin, d):
+    """Hits of the ray origin + s d (s > 0) with ``mesh``: (distances (k,) sorted, exits (k,)
+    bool: leaving the solid, as ``boundary_surface`` orients the triangles)."""
     hits, _, faces = mesh.ray.intersects_location(origin[None], d[None], multiple_hits=True)
     hits, faces = np.asarray(hits, float).reshape(-1, 3), np.asarray(faces, int).reshape(-1)
-    dist = (hits - origin) @ d - OWN_GAP
-    exits = dist[(mesh.face_normals[faces] @ d > 0) & (dist > 0.0005) & (dist <= max_thickness)]
-    if not len(exits):
+    dist = (hits - origin) @ d
+    exits = mesh.face_normals[faces] @ d > 0
+    order = np.argsort(dist)
+    return dist[order], exits[order]
+
+
+def bar_section(target, mesh, max_thickness: float = MAX_BAR_THICKNESS, max_hole: float = MAX_HOLE_WIDTH):
+    """The bar the loop runs round and the hole beside it, across the bar at M_i along V_i1.
+
+    The shortest loop runs on the hole's surface, so M_i lies on the bar's inner face (the side
+    towards the loop's centre, +V_i1). From a point ``OWN_GAP`` inside the hole, a ray along
+    -V_i1 crosses the bar: its first exit from the solid (``mesh`` triangles facing outwards)
+    beyond M_i is the bar's far face; a ray along +V_i1 crosses the hole: its first entry is
+    the hole's far side (a hole narrower than ``OWN_GAP``, where the ray starts inside the
+    solid, measures 0).
+
+    Returns:
+        (thickness, hole width) in metres, each None when not found within ``max_thickness``
+        resp. ``max_hole``.
+    """
+    M, V1 = np.asarray(target.M, float), np.asarray(target.V1, float)
+    origin = M + OWN_GAP * V1
+    dist, exits = _first_hits(mesh, origin, -V1)
+    thick = dist[exits & (dist - OWN_GAP > 0.0005) & (dist - OWN_GAP <= max_thickness)] - OWN_GAP
+    dist, exits = _first_hits(mesh, origin, V1)
+    ahead = dist > 0.0
+    hole = None
+    if ahead.any():
+        first = int(np.flatnonzero(ahead)[0])
+        width = 0.0 if exits[first] else float(dist[first]) + OWN_GAP
+        hole = width if width <= max_hole else None
+    return (float(thick.min()) if len(thick) else None), hole
+
+
+def bar_centred(target, mesh, max_thickness: float = MAX_BAR_THICKNESS):
+    """The segment frame ``target`` with M_i moved to the middle of the bar the loop runs round
+    (``bar_section``'s thickness: half of it along -V_i1). A hand whose fingers straddle the bar
+    (``Hand.centre_on_bar``) is then centred on it. No bar within ``max_thickness`` (m):
+    ``target`` unchanged."""
+    from dataclasses import replace
+
+    thickness, _ = bar_section(target, mesh, max_thickness)
+    if thickness is None:
         return target
-    return replace(target, M=M + 0.5 * float(exits.min()) * d)
+    return replace(target, M=np.asarray(target.M, float) - 0.5 * thickness * np.asarray(target.V1, float))
+
+
+def fitted_target(target, mesh, hand):
+    """The grasp target ``target`` as ``hand`` takes it: M_i centred on the bar for a hand with
+    ``centre_on_bar`` (``bar_centred``) and its ``pre_shape`` fitted to the bar's thickness and
+    the hole's width (``bar_section``; ``Hand.pre_shape``), measured on ``mesh`` before
+    centring. A hand with neither keeps ``target`` as it is."""
+    from dataclasses import replace
+
+    if not (hand.centre_on_bar or hand.fitted_pre_shape):
+        return target
+    thickness, hole = bar_section(target, mesh)
+    out = target
+    if hand.centre_on_bar and thickness is not None:
+        out = replace(out, M=np.asarray(target.M, float) - 0.5 * thickness * np.asarray(target.V1, float))
+    if hand.fitted_pre_shape:
+        out = replace(out, pre_shape=hand.pre_shape(thickness, hole))
+    return out

@@ -25,6 +25,7 @@ from topo_drake.autograsp import auto_grasp
 from topo_drake.control.task_map import SegmentTarget
 from topo_drake.errors import ParameterError
 from topo_drake.planning import initial_configuration
+from topo_drake.planning.start import start_u
 from topo_drake.poses import as_pose, interpolate_poses, pose_to_list, with_floating_pose
 
 log = logging.getLogger(__name__)
@@ -122,12 +123,13 @@ def _approach_frames(scene, path_poses, u, n: int) -> list[np.ndarray]:
 
 def _start_configuration(system, target, start_pose) -> np.ndarray:
     """The start q (nq,) exactly as Procedure 1 computes it (``planning.initial_configuration``),
-    when it is the recorded start pose; else the recorded pose with the open hand. (The
-    controller run is sensitive to the last bit of q0, so the replay rebuilds it the same way.)"""
+    when it is the recorded start pose; else the recorded pose with the open hand (the
+    target's pre-shape, ``start_u``). (The controller run is sensitive to the last bit of q0,
+    so the replay rebuilds it the same way.)"""
     q0, _ = initial_configuration(system, target)
     if np.allclose(pose_to_list(system.scene.pose_u_from(q0)[0]), start_pose, atol=1e-9):
         return q0
-    return system.scene.q_from(as_pose(start_pose), system.hand.open_u)
+    return system.scene.q_from(as_pose(start_pose), start_u(system.hand, target))
 
 
 def _pose_q_candidates(scene, pose, u) -> list[np.ndarray]:
@@ -170,7 +172,12 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None) -> 
     tgt = _field(hypothesis, "target")
     if not tgt or not _field(hypothesis, "start_pose"):
         raise ParameterError("the hypothesis has no target segment or start pose to replay")
-    target = SegmentTarget(*(np.asarray(tgt[k], dtype=np.float64) for k in ("M", "T", "V1", "V2")))
+    pre = tgt.get("pre_shape")
+    target = SegmentTarget(
+        *(np.asarray(tgt[k], dtype=np.float64) for k in ("M", "T", "V1", "V2")),
+        pre_shape=None if pre is None else np.asarray(pre, dtype=np.float64),
+    )
+    u_open = start_u(system.hand, target)
     scene, hand = system.scene, system.hand
     path = _field(hypothesis, "approach_path") or []
     if isinstance(path, dict):
@@ -178,12 +185,12 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None) -> 
     frames, phases = [], []
     start = _start_configuration(system, target, _field(hypothesis, "start_pose"))
     if path:
-        approach = _approach_frames(scene, path, hand.open_u, APPROACH_FRAMES)
+        approach = _approach_frames(scene, path, u_open, APPROACH_FRAMES)
         goal_q = _field(hypothesis, "approach_goal_q")
         if goal_q is not None and len(goal_q):
             candidates = [np.asarray(goal_q, dtype=np.float64)]
         else:  # the planner's q at the last waypoint: quaternion normalised, either sign
-            candidates = _pose_q_candidates(scene, path[-1], hand.open_u)
+            candidates = _pose_q_candidates(scene, path[-1], u_open)
             q0, _ = initial_configuration(system, target)
             if np.allclose(pose_to_list(scene.pose_u_from(q0)[0]), path[-1], atol=1e-9):
                 candidates.insert(0, q0)  # a retry from the paper's start: q0 exactly

@@ -621,3 +621,61 @@ def test_a_fitted_pre_shape_needs_one_closing_length():
 
     with pytest.raises(ParameterError, match="fitted_pre_shape"):
         replace(get_hand("barrett"), fitted_pre_shape=True)
+
+
+def _hollow_body_and_handle():
+    """A hollow box (the cup's body: 6 mm walls round a 54 x 60 mm cavity, x in [-66, 0] mm)
+    and a handle bar 8 mm thick 20 mm beside it (x in [20, 28] mm), all 0.2 m long along z."""
+    import trimesh
+
+    def box(x0, x1, y0, y1):
+        b = trimesh.creation.box(extents=[x1 - x0, y1 - y0, 0.2])
+        b.apply_translation([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+        return b
+
+    parts = [
+        box(-0.006, 0.0, -0.036, 0.036),
+        box(-0.066, -0.060, -0.036, 0.036),
+        box(-0.060, -0.006, -0.036, -0.030),
+        box(-0.060, -0.006, 0.030, 0.036),
+        box(0.020, 0.028, -0.015, 0.015),
+    ]
+    return trimesh.util.concatenate(parts)
+
+
+def test_the_straight_line_test_follows_the_fingers_of_a_gripper():
+    """On the handle, both fingers' lines run through the hole and past the bar: free. On the
+    body's wall, centred on it, the finger meant for the far side stands in the cavity, and
+    its line back to the start crosses the body's side wall: blocked, though the paper's line
+    from M_i is not. The Barrett's test is the paper's line alone."""
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.planning.straight_line import (
+        approach_obstruction,
+        fitted_target,
+        straight_line_obstruction,
+    )
+
+    mesh = _hollow_body_and_handle()
+    wsg, barrett = get_hand("wsg"), get_hand("barrett")
+    T = np.array([0.0, 0.0, 1.0])
+
+    def target(M, V1):
+        V1 = np.asarray(V1, float)
+        return fitted_target(SegmentTarget(np.asarray(M, float), T, V1, np.cross(T, V1)), mesh, wsg)
+
+    handle = target([0.020, 0.0, 0.0], [-1.0, 0.0, 0.0])  # on the bar's inner face
+    wall = target([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])  # on the body's outer face
+    np.testing.assert_allclose(handle.M, [0.024, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(wall.M, [-0.003, 0.0, 0.0], atol=1e-9)
+    for t in (handle, wall):
+        offsets = wsg.straddle_offsets(t.pre_shape)
+        assert offsets[0] == -offsets[1] == pytest.approx((t.pre_shape[0] + 0.005 + 0.015) / 2)
+
+    def start(t):
+        return t.M - 0.536 * t.V2
+
+    assert approach_obstruction(mesh, start(handle), handle, wsg) is None
+    assert straight_line_obstruction(mesh, start(wall), wall.M) is None
+    assert approach_obstruction(mesh, start(wall), wall, wsg) is not None
+    assert barrett.straddle_offsets(barrett.open_u) == ()
+    assert approach_obstruction(mesh, start(wall), wall, barrett) is None

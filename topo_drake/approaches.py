@@ -4,7 +4,8 @@ Each mode is a function ``fn(system, target, surface, q0, seed, hyp, blocked)`` 
 ``APPROACHES`` (the first is the default): it returns where the controller starts (plant
 positions q (nq,)), or None with ``hyp.reason`` set when the start is rejected, and records
 its path on the ``GraspHypothesis`` ``hyp``; ``blocked`` is the paper's straight-line test
-at the heuristic start q0 (None: free, else the hit's distance from M_i, m).
+at the heuristic start q0, with the fingers' own lines for a gripper that straddles the bar
+(``planning.straight_line.approach_obstruction``; None: free, else the hit's distance, m).
 
 - ``rrt``: an OMPL path of the open hand to a pre-grasp pose (``planning.rrt_approach``);
 - ``straight``: the paper's start pose, rejected when its straight line is blocked.
@@ -54,9 +55,9 @@ def straight_start(system, target, surface, q0, seed: int, hyp, blocked):
 def approach_start(system, target, surface, approach: str, q0, seed: int, hyp):
     """Where the controller starts (q (nq,)), or None with ``hyp.reason`` set (start rejected);
     the straight-line test is recorded for every approach mode."""
-    from topo_drake.planning import straight_line_obstruction  # pydrake: heavy
+    from topo_drake.planning.straight_line import approach_obstruction  # pydrake: heavy
 
     x_start = system.scene.pose_u_from(q0)[0].translation()
-    blocked = straight_line_obstruction(surface, x_start, target.M)
+    blocked = approach_obstruction(surface, x_start, target, system.hand)
     hyp.straight_line_accepted = blocked is None
     return APPROACHES.get(approach)(system, target, surface, q0, seed, hyp, blocked)

@@ -268,6 +268,16 @@ class Hand:
         u[k] = float(np.clip(t + 2.0 * gap - self.closed_gap, self.u_lower[k], self.u_upper[k]))
         return u
 
+    def straddle_offsets(self, u) -> tuple[float, ...]:
+        """Where the fingers of a hand that straddles the bar (``fitted_pre_shape``) pass it at
+        pre-shape u (nu,): the offsets (m) of their centre lines from the bar's middle along the
+        direction they close in, +-(opening + closed_gap + finger_width) / 2; () for a hand
+        whose fingers do not straddle the bar."""
+        if not self.fitted_pre_shape:
+            return ()
+        half = 0.5 * (float(self.check_u(u)[self.closing_u[0]]) + self.closed_gap + self.finger_width)
+        return (half, -half)
+
     def add_fixed_frames(self, plant, instance) -> None:
         """Add ``fixed_frames`` (the control-curve vertices the model lacks) to the hand model
         ``instance`` of ``plant`` (before Finalize)."""

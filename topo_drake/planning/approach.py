@@ -32,7 +32,7 @@ from topo_drake.planning.start import (
     sphere_start_poses,
     start_u,
 )
-from topo_drake.planning.straight_line import straight_line_obstruction
+from topo_drake.planning.straight_line import approach_obstruction
 from topo_drake.poses import pose_arrays
 
 DEFAULT_TIME_BUDGET = 2.0  # CPU s per approach query
@@ -260,7 +260,7 @@ def rrt_approach(
     X0, _ = scene.pose_u_from(q0)
     R0 = X0.rotation().matrix()
     start = (np.asarray(X0.translation(), float), np.asarray(X0.rotation().ToQuaternion().wxyz(), float))
-    blocked = straight_line_obstruction(surface, start[0], target.M) if surface is not None else None
+    blocked = approach_obstruction(surface, start[0], target, hand) if surface is not None else None
     goals = list(
         itertools.islice((g for g in pregrasp_poses(target, R0, hand) if checker.valid(*g)), MAX_GOALS)
     )

@@ -1,8 +1,12 @@
-"""The paper's straight-line obstruction test of a start pose (Sec. IV).
+"""The paper's straight-line obstruction test of a start pose (Sec. IV), and the bar a
+parallel gripper straddles.
 
 The start is rejected (``--approach straight``) when the line from the hand position to M_i
 meets the filtered Delaunay mesh beyond the bar the loop runs around
-(``straight_line_obstruction``). The paper's text says "farther than 30 cm from M_i"
+(``straight_line_obstruction``), or, for a hand whose fingers straddle the bar, when a
+finger's own line meets it (``approach_obstruction``). The bar's thickness and the hole
+beside it (``bar_section``) centre such a hand on the bar and fit its pre-shape
+(``fitted_target``). The paper's text says "farther than 30 cm from M_i"
 (``OBSTRUCTION_DISTANCE``), which with the hand 50 cm away cannot produce the rejections the
 paper reports on its cups; that reading stays available as ``min_distance``.
 """
@@ -60,6 +64,43 @@ def straight_line_obstruction(mesh, start_point, M, min_distance: float | None =
     else:
         blocked = _beyond_own_bar(dist, mesh.face_normals[faces] @ direction > 0)
     return float(blocked.max()) if len(blocked) else None
+
+
+def approach_obstruction(mesh, start_point, target, hand, min_distance: float | None = None):
+    """The straight-line test of ``hand``'s approach to ``target`` from ``start_point`` (3,) m.
+
+    The paper's line from the hand position to M_i (``straight_line_obstruction``) and, for a
+    hand whose fingers straddle the bar (``Hand.straddle_offsets``: a parallel gripper), the
+    line each finger travels: from its place beside the bar, M_i plus its offset along V_i1
+    at the target's pre-shape (``start.start_u``), parallel to the hand's line back to the
+    start. A finger passes beside the bar, not through it, so every hit on its line is an
+    obstruction (one finger inside the body the loop runs round, behind a wall, cannot get
+    there along the approach axis).
+
+    Returns:
+        None when every line is free, else the largest distance (m) of a hit from the start of
+        its line.
+    """
+    from topo_drake.planning.start import start_u
+
+    start_point, M = np.asarray(start_point, float), np.asarray(target.M, float)
+    found = [straight_line_obstruction(mesh, start_point, M, min_distance)]
+    for offset in hand.straddle_offsets(start_u(hand, target)):
+        shift = offset * np.asarray(target.V1, float)
+        found.append(_line_hit(mesh, M + shift, start_point + shift))
+    found = [d for d in found if d is not None]
+    return max(found) if found else None
+
+
+def _line_hit(mesh, a, b):
+    """The farthest distance (m) from ``a`` (3,) of a hit of the segment a-b with ``mesh``, or None."""
+    direction = b - a
+    length = float(np.linalg.norm(direction))
+    direction /= length
+    hits, _, _ = mesh.ray.intersects_location(a[None], direction[None], multiple_hits=True)
+    dist = (np.asarray(hits, float).reshape(-1, 3) - a) @ direction
+    dist = dist[(dist >= 0.0) & (dist <= length)]
+    return float(dist.max()) if len(dist) else None
 
 
 def _beyond_own_bar(dist: np.ndarray, exits: np.ndarray) -> np.ndarray:

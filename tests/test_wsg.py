@@ -679,3 +679,35 @@ def test_the_straight_line_test_follows_the_fingers_of_a_gripper():
     assert approach_obstruction(mesh, start(wall), wall, wsg) is not None
     assert barrett.straddle_offsets(barrett.open_u) == ()
     assert approach_obstruction(mesh, start(wall), wall, barrett) is None
+
+
+def test_a_hypothesis_records_its_pre_shape_and_replays_with_it():
+    """On a small torus (9 mm tube round a 39 mm hole) the WSG's target gets a fitted pre-shape
+    narrower than 40 mm; the start, the recorded target and the replay (from the JSON round
+    trip) all use it, and the replay ends where the hypothesis did."""
+    import json
+
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.control.diagram import GraspDiagram
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.grasp import grasp_segment, subdivide_loop
+    from topo_drake.io import load_points
+    from topo_drake.replay import grasp_trajectory
+    from topo_drake.topology import find_loops, segment_frames
+
+    _sdf_root()
+    cloud = load_points("torus", points=800, seed=0, scale=0.3)
+    loops = find_loops(cloud.points, seed=0, hand_min_diameter=get_hand("wsg").min_loop_diameter)
+    loop = loops.loops[0].vertices
+    frames = segment_frames(subdivide_loop(loop, 0.05))
+    system = GraspDiagram(cloud.mesh, hand="wsg", decomposition=convex_decomposition(cloud.mesh))
+    surface = loops.complex.boundary_surface()
+    hyp = grasp_segment(system, loop, 0, 0, SegmentTarget.from_frames(frames, 0), surface, "straight")
+    assert hyp.accepted, hyp.reason
+    pre = hyp.target["pre_shape"]
+    assert 0.005 < pre[0] < 0.035
+    data = json.loads(json.dumps(hyp.to_dict()))
+    trajectory = grasp_trajectory(system, data, loop)
+    assert trajectory.deviation < 1e-6
+    _, u_start = system.scene.pose_u_from(trajectory.q[0])
+    assert u_start[0] == pytest.approx(pre[0])

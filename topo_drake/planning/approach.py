@@ -2,14 +2,14 @@
 
 Beyond the paper, which asks for "a planning framework such as rapidly exploring random
 trees" in its conclusion: ``rrt_approach`` plans the open hand (a rigid body in the target's
-pre-shape, ``start.start_u``)
-in SE(3) with OMPL from the heuristic start, or other starts on the 50 cm sphere around M_i,
-to a pre-grasp pose facing the segment (12-20 cm from M_i for the Barrett hand, the goal
-region ``start.pregrasp_poses``); the grasp controller then starts at the path's end. Validity is
-Drake's signed distance with a clearance margin (``HandClearance``), motions are checked at
-5 mm / 2 degrees or finer with clearance-certified skipping (``HandClearance.motion_free``),
-OMPL's generator is seeded from the seed (same seed, same path), and each query has a time
-budget (CPU seconds of this process) and a deterministic budget of distance checks.
+pre-shape, ``start.start_u``) in SE(3) with OMPL from the heuristic start, or other starts on
+the 50 cm sphere around M_i, to a pre-grasp pose facing the segment (12-20 cm from M_i for the
+Barrett hand, the goal region ``start.pregrasp_poses``); the grasp controller then starts at
+the path's end. Validity is Drake's signed distance with a clearance margin
+(``HandClearance``), motions are checked at 5 mm / 2 degrees or finer with
+clearance-certified skipping (``HandClearance.motion_free``), OMPL's generator is seeded from
+the seed (same seed, same path), and each query has a time budget (CPU seconds of this
+process) and a deterministic budget of distance checks.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Clearance of the open hand from the object: valid poses and collision-free motions.
 
 The approach planner treats the open hand as a rigid body in its pre-shape (the hand's
-``open_u``, or the pre-shape fitted to the grasp target, ``planning.start.start_u``). A pose is valid
-when Drake's hand-object signed distance keeps a clearance margin; a motion (linear
+``open_u``, or the pre-shape fitted to the grasp target, ``planning.start.start_u``). A pose
+is valid when Drake's hand-object signed distance keeps a clearance margin; a motion (linear
 translation + slerp rotation of the palm) is free when every pose checked along it is valid,
 with clearance-certified skipping so that only poses near the object cost a Drake query.
 """

@@ -120,6 +120,7 @@ class EscapeChecker:
     """
 
     def __init__(self, hand_shapes, pieces, centroid):
+        from pydrake.common.eigen_geometry import Quaternion
         from pydrake.common.value import AbstractValue
         from pydrake.geometry import (
             Convex,
@@ -129,7 +130,7 @@ class EscapeChecker:
             ProximityProperties,
             SceneGraph,
         )
-        from pydrake.math import RigidTransform
+        from pydrake.math import RigidTransform, RotationMatrix
 
         # Relative motion: the pieces are anchored in the object's centroid frame L and the
         # hand (one moving frame, few primitives) takes the pose X_LH = T^-1 for the object
@@ -150,25 +151,66 @@ class EscapeChecker:
             gid = sg.RegisterGeometry(src, self.frame, GeometryInstance(X, shape, f"hand_{k}"))
             sg.AssignRole(src, gid, props)
         self.radius = float(max(np.linalg.norm(p - self.centroid, axis=1).max() for p in self.pieces))
+        # broad phase: the object's sphere (radius about the centroid) against each primitive's
+        # circumsphere and against one sphere around them all; apart means no collision
+        self._centres = np.array([X.translation() for _, X in hand_shapes], dtype=np.float64).reshape(-1, 3)
+        reach = np.array([circumradius(shape) for shape, _ in hand_shapes], dtype=np.float64) + self.radius
+        self._reach2 = reach**2
+        self._hub = self._centres.mean(axis=0) if len(hand_shapes) else np.zeros(3)
+        hub_reach = (
+            float((np.linalg.norm(self._centres - self._hub, axis=1) + reach).max()) if len(reach) else 0.0
+        )
+        self._hub_reach2 = hub_reach**2
+        self._spheres = [(tuple(map(float, c)), float(r2)) for c, r2 in zip(self._centres, self._reach2)]
         self.scene_graph = sg
         self.context = sg.CreateDefaultContext()
         poses = FramePoseVector()
         poses.set_value(self.frame, RigidTransform(-self.centroid))
         self._fixed = sg.get_source_pose_port(src).FixValue(self.context, AbstractValue.Make(poses))
         self._query = sg.get_query_output_port()
+        self._Quaternion, self._RotationMatrix, self._RigidTransform = (
+            Quaternion,
+            RotationMatrix,
+            RigidTransform,
+        )
         self.checks = 0
 
     def _set(self, x, quat) -> object:
-        from pydrake.common.eigen_geometry import Quaternion
-        from pydrake.math import RigidTransform
+        return self._set_pose(float(x[0]), float(x[1]), float(x[2]), *map(float, quat))
 
-        T = RigidTransform(Quaternion(np.asarray(quat, dtype=np.float64)), np.asarray(x, dtype=np.float64))
-        self._fixed.GetMutableData().get_mutable_value().set_value(self.frame, T.inverse())
+    def _set_pose(self, x: float, y: float, z: float, w: float, qx: float, qy: float, qz: float):
+        """The query object with the object's centroid at (x, y, z), orientation (w, qx, qy, qz):
+        the hand frame at the inverse pose (rotation conjugated, -R^T p)."""
+        R_inv = self._RotationMatrix(self._Quaternion(w, -qx, -qy, -qz))
+        X = self._RigidTransform(R_inv, -R_inv.multiply(np.array((x, y, z))))
+        self._fixed.GetMutableData().get_mutable_value().set_value(self.frame, X)
         return self._query.Eval(self.context)
+
+    def valid_state(self, state) -> bool:
+        """``valid`` of an OMPL SE(3) state (read without intermediate arrays)."""
+        self.checks += 1
+        x, y, z = state.getX(), state.getY(), state.getZ()
+        if self.apart(x, y, z):
+            return True
+        r = state.rotation()
+        return not self._set_pose(x, y, z, r.w, r.x, r.y, r.z).HasCollisions()
+
+    def apart(self, x: float, y: float, z: float) -> bool:
+        """Whether the object's sphere about a centroid at (x, y, z) misses every hand
+        primitive's circumsphere (then no piece can touch the hand, whatever the orientation)."""
+        hx, hy, hz = self._hub
+        if (x - hx) ** 2 + (y - hy) ** 2 + (z - hz) ** 2 > self._hub_reach2:
+            return True
+        for (cx, cy, cz), r2 in self._spheres:
+            if (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2 <= r2:
+                return False
+        return True
 
     def valid(self, x, quat) -> bool:
         """No hand-piece collision with the object's centroid at x (3,), orientation quat (wxyz)."""
         self.checks += 1
+        if self.apart(float(x[0]), float(x[1]), float(x[2])):
+            return True
         return not self._set(x, quat).HasCollisions()
 
     def penetration(self, x=None, quat=(1.0, 0.0, 0.0, 0.0)) -> float:
@@ -190,22 +232,25 @@ def hand_shapes_at(scene, pose, u) -> list:
 def bounding_radius(shapes, centre) -> float:
     """Largest distance (m) from ``centre`` (3,) of any point of the primitives ``shapes``
     [(shape, X_WG)] (each bounded by its circumsphere about its origin)."""
-    from pydrake.geometry import Box, Capsule, Cylinder, Sphere
-
     best = 0.0
     for shape, X in shapes:
-        if isinstance(shape, Box):
-            r = 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
-        elif isinstance(shape, Cylinder):
-            r = math.hypot(shape.radius(), 0.5 * shape.length())
-        elif isinstance(shape, Capsule):
-            r = shape.radius() + 0.5 * shape.length()
-        elif isinstance(shape, Sphere):
-            r = shape.radius()
-        else:
-            raise ParameterError(f"hand primitive {type(shape).__name__} has no bounding radius")
-        best = max(best, float(np.linalg.norm(X.translation() - np.asarray(centre))) + r)
+        best = max(best, float(np.linalg.norm(X.translation() - np.asarray(centre))) + circumradius(shape))
     return best
+
+
+def circumradius(shape) -> float:
+    """Radius (m) of a sphere about the primitive's origin that contains it."""
+    from pydrake.geometry import Box, Capsule, Cylinder, Sphere
+
+    if isinstance(shape, Box):
+        return 0.5 * math.sqrt(shape.width() ** 2 + shape.depth() ** 2 + shape.height() ** 2)
+    if isinstance(shape, Cylinder):
+        return math.hypot(shape.radius(), 0.5 * shape.length())
+    if isinstance(shape, Capsule):
+        return shape.radius() + 0.5 * shape.length()
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    raise ParameterError(f"hand primitive {type(shape).__name__} has no bounding radius")
 
 
 def prepare_checker(hand_shapes, pieces, centroid) -> tuple[EscapeChecker, float, float]:
@@ -291,7 +336,7 @@ def search_escape(
     space.setBounds(bounds)
     space.setSubspaceWeight(1, 2.0 * checker.radius)  # SO(3) distance is the half angle
     si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(lambda s: checker.valid(*state_arrays(s)))
+    si.setStateValidityChecker(checker.valid_state)
     si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
     si.setup()
     pdef = ob.ProblemDefinition(si)

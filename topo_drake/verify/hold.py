@@ -37,6 +37,7 @@ GRAVITY_PHASE = 1.0  # s
 SHAKE = 2.0  # s
 SHAKE_FREQUENCY = 2.0  # Hz
 SHAKE_DIRECTIONS = 3
+CHECK_PERIOD = 0.1  # s of simulation between two checks of the logged centroid
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,31 @@ class HoldResult:
         }
 
 
+def force_trajectory(phases: list[Phase], mass: float, force_period: float, time_step: float):
+    """The zero-order hold of the force m a(t) (3,) (N, hand frame) on the object over the
+    protocol: in each phase, ``round(duration / force_period)`` equal intervals, each holding
+    the acceleration at its midpoint. The breaks are moved back by half a time step so that
+    every plant step, at a multiple of the time step, falls inside one interval.
+
+    Returns (PiecewisePolynomial, phase end times (s))."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    breaks, values, ends = [], [], []
+    t0 = 0.0
+    for ph in phases:
+        n = max(1, round(ph.duration / force_period))
+        dt = ph.duration / n
+        for k in range(n):
+            breaks.append(t0 + k * dt)
+            values.append(mass * ph.acceleration((k + 0.5) * dt))
+        t0 += ph.duration
+        ends.append(t0)
+    breaks.append(t0)
+    values.append(values[-1])
+    shifted = np.asarray(breaks) - 0.5 * time_step
+    return PiecewisePolynomial.ZeroOrderHold(shifted, np.asarray(values).T), ends
+
+
 def run_hold(
     hold,
     X_WP,
@@ -128,6 +154,11 @@ def run_hold(
     hand_bounding_radius: float | None = None,
 ) -> HoldResult:
     """One hold test.
+
+    The simulation advances in chunks of at most ``CHECK_PERIOD``; after each, the logged
+    centroid samples (every ``force_period``) are checked, and the test stops at the first
+    sample outside the palm sphere or not finite (the verdict, the maximum and final
+    displacements and the simulated time are those of that sample).
 
     Args:
         hold: a ``HoldScene`` (built once, reused).
@@ -142,8 +173,6 @@ def run_hold(
             the hand's collision geometry in the plant.
     """
     from pydrake.math import RigidTransform
-    from pydrake.multibody.math import SpatialForce
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
     from topo_drake.poses import as_pose
 
@@ -154,7 +183,6 @@ def run_hold(
         protocol = default_protocol(X_WP.rotation().matrix(), seed)
     plant, ctx, hand = hold.plant, hold.plant_context, hold.hand
     hold.set_friction(friction)
-    hold.context.SetTime(0.0)
     q_joints = np.clip(hand.coupling @ hand.check_u(u), hand.joint_lower, hand.joint_upper)
     q = plant.GetPositions(ctx).copy()
     q[hold.joint_q] = q_joints
@@ -163,54 +191,61 @@ def run_hold(
     X_PB = X_WP.inverse() @ RigidTransform(hold.mass.com)
     plant.SetFreeBodyPose(ctx, hold.object_body, X_PB)
     hold.set_targets(finger_targets(hand, u, s))
-    port = plant.get_applied_spatial_force_input_port()
+    force, ends = force_trajectory(protocol, hold.mass.mass, s.force_period, s.time_step)
+    hold.force_source.UpdateTrajectory(force)
+    hold.context.SetTime(0.0)
     centre = np.asarray(hand.palm_centre_P, dtype=np.float64)
     R_hand = hand_bounding_radius if hand_bounding_radius is not None else hand_radius(hold, centre)
     limit = R_hand + hold.object_radius
     p0 = X_PB.translation().copy()
-    force = ExternallyAppliedSpatialForce()
-    force.body_index = hold.object_body.index()
-    force.p_BoBq_B = np.zeros(3)
+    log = hold.logger.FindMutableLog(hold.context)
+    log.Clear()
     sim = hold.simulator
     sim.Initialize()
     if hold.visualizer is not None:
         hold.visualizer.StartRecording()
-    t, max_disp, left, samples = 0.0, 0.0, "", []
-    ok = True
-    for ph in protocol:
-        n = max(1, round(ph.duration / s.force_period))
-        dt = ph.duration / n
-        for k in range(n):
-            force.F_Bq_W = SpatialForce(np.zeros(3), hold.mass.mass * ph.acceleration((k + 0.5) * dt))
-            port.FixValue(ctx, [force])
-            t += dt
-            sim.AdvanceTo(t)
-            p = plant.EvalBodyPoseInWorld(ctx, hold.object_body).translation()
-            if not np.all(np.isfinite(p)):
-                ok, left = False, ph.name
-                break
-            disp = float(np.linalg.norm(p - p0))
-            max_disp = max(max_disp, disp)
-            if trace:
-                samples.append((t, p.tolist()))
-            if np.linalg.norm(p - centre) > limit:
-                ok, left = False, ph.name
-                break
-        if not ok:
-            break
+    end = ends[-1]
+    checked, t, stop = 0, 0.0, None
+    while stop is None and t < end - 1e-9:
+        t = min(end, t + CHECK_PERIOD)
+        sim.AdvanceTo(t)
+        times, p = log.sample_times(), log.data()
+        new = np.nonzero(times[checked:] > 1e-9)[0] + checked
+        bad = ~np.all(np.isfinite(p[:, new]), axis=0) | (
+            np.linalg.norm(p[:, new] - centre[:, None], axis=0) > limit
+        )
+        if bad.any():
+            stop = int(new[np.argmax(bad)])
+        checked = len(times)
     if hold.visualizer is not None:
         hold.visualizer.StopRecording()
         hold.visualizer.PublishRecording()
-    p = plant.EvalBodyPoseInWorld(ctx, hold.object_body).translation()
-    final = float(np.linalg.norm(p - p0)) if np.all(np.isfinite(p)) else float("inf")
+    times, p = log.sample_times(), log.data()
+    upto = (stop + 1) if stop is not None else len(times)
+    keep = np.nonzero(times[:upto] > 1e-9)[0]
+    disp = np.linalg.norm(p[:, keep] - p0[:, None], axis=0)
+    finite = np.isfinite(disp)
+    max_disp = float(disp[finite].max()) if finite.any() else 0.0
+    if stop is None:
+        p_end = plant.EvalBodyPoseInWorld(ctx, hold.object_body).translation()
+        simulated = end
+    else:
+        p_end = p[:, stop]
+        simulated = float(times[stop])
+    final = float(np.linalg.norm(p_end - p0)) if np.all(np.isfinite(p_end)) else float("inf")
+    left = ""
+    if stop is not None:
+        phase = int(np.searchsorted(np.asarray(ends), simulated - 1e-9))
+        left = protocol[min(phase, len(protocol) - 1)].name
+    samples = [(float(times[k]), p[:, k].tolist()) for k in keep] if trace else []
     return HoldResult(
-        held=ok,
-        firm=bool(ok and final <= FIRM_DISTANCE),
+        held=stop is None,
+        firm=bool(stop is None and final <= FIRM_DISTANCE),
         max_displacement=max_disp,
         friction=float(friction),
         left_in=left,
         final_displacement=final,
-        simulated=t,
+        simulated=simulated,
         seconds=time.perf_counter() - t_wall,
         cpu_seconds=time.process_time() - t_cpu,
         trace=samples,

@@ -16,7 +16,12 @@ make the law one SAP constraint per joint, which on the Barrett hand costs 2.5 t
 step of the rest of the plant (0.24 against 0.09 ms).
 
 Gravity is switched off in the plant: the hold test applies gravity and shaking as a force
-m a on the object (see ``hold``). The scene is built once and reused: friction is changed in the context, not the model.
+m a on the object (see ``hold``), from a ``TrajectorySource`` (a zero-order hold of the
+force, replaced per test) through a ``MatrixGain`` into the plant's generalized-force input
+(the free body's translational generalized forces are the force at its origin, the centre of
+mass, in the world frame). A ``VectorLogSink`` records the object's centroid every
+``force_period``: the whole protocol runs in C++, with no Python call per step. The scene is
+built once and reused: friction is changed in the context, not the model.
 """
 
 from __future__ import annotations
@@ -66,6 +71,8 @@ class HoldScene:
     kp: np.ndarray = None
     meshcat: object = None
     visualizer: object = None
+    force_source: object = None
+    logger: object = None
 
     def set_targets(self, targets) -> None:
         """The finger joints' set-points (nj,) (rad or m, ``hand.joint_names`` order)."""
@@ -113,7 +120,14 @@ def build_hold_plant(
     from pydrake.multibody.tree import RotationalInertia, SpatialInertia
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Adder, MatrixGain, Saturation
+    from pydrake.systems.primitives import (
+        Adder,
+        LogVectorOutput,
+        MatrixGain,
+        Saturation,
+        TrajectorySource,
+    )
+    from pydrake.trajectories import PiecewisePolynomial
 
     from topo_drake.hands import get_hand
     from topo_drake.packages import configure_package_map
@@ -217,6 +231,23 @@ def build_hold_plant(
     builder.Connect(stiffness.get_output_port(), controller.get_input_port(1))
     builder.Connect(controller.get_output_port(), saturation.get_input_port())
     builder.Connect(saturation.get_output_port(), plant.get_actuation_input_port(hand_instance))
+    # the force on the object: (3,) N in the world (hand) frame -> its translational velocities
+    v0 = body.floating_velocities_start_in_v()
+    to_generalized = np.zeros((plant.num_velocities(), 3))
+    to_generalized[v0 + 3 : v0 + 6] = np.eye(3)
+    force_source = builder.AddNamedSystem(
+        "object_force", TrajectorySource(PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.zeros((3, 2))))
+    )
+    force_gain = builder.AddNamedSystem("object_force_to_generalized", MatrixGain(to_generalized))
+    builder.Connect(force_source.get_output_port(), force_gain.get_input_port())
+    builder.Connect(force_gain.get_output_port(), plant.get_applied_generalized_force_input_port())
+    # the centroid (the free body's origin) from the state: q = [qw qx qy qz x y z] of the body
+    q0 = body.floating_positions_start()
+    select_p = np.zeros((3, plant.num_multibody_states()))
+    select_p[:, q0 + 4 : q0 + 7] = np.eye(3)
+    centroid = builder.AddNamedSystem("object_centroid", MatrixGain(select_p))
+    builder.Connect(plant.get_state_output_port(), centroid.get_input_port())
+    logger = LogVectorOutput(centroid.get_output_port(), builder, s.force_period)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
@@ -247,6 +278,8 @@ def build_hold_plant(
         kp,
         meshcat,
         visualizer,
+        force_source,
+        logger,
     )
 
 

@@ -116,6 +116,27 @@ def test_resolution_never_jumps_a_3mm_wall():
     assert coarse.found
 
 
+def test_sphere_broad_phase_agrees_with_drake(hand_scene, ring):
+    """Every pose the spheres call free is free for Drake (the closed hand, the ring near
+    and far, random orientations), and the spheres do decide some poses."""
+    mesh, dec = ring
+    shapes = hand_shapes_at(hand_scene, RigidTransform(), CLOSED)
+    checker = EscapeChecker(shapes, dec.pieces, mesh.center_mass)
+    rng = np.random.default_rng(0)
+    decided = 0
+    for scale in (0.005, 0.05, 0.2):
+        for _ in range(150):
+            x = mesh.center_mass + scale * rng.normal(size=3)
+            q = rng.normal(size=4)
+            q /= np.linalg.norm(q)
+            drake_free = not checker._set(x, q).HasCollisions()
+            if checker.apart(*map(float, x)):
+                decided += 1
+                assert drake_free
+            assert checker.valid(x, q) == drake_free
+    assert decided > 50
+
+
 def test_start_penetration_shrinks_the_pieces():
     cube = trimesh.creation.box([0.02, 0.02, 0.02])
     plate = [(Box(0.1, 0.1, 0.003), RigidTransform([0, 0, -0.0115 + 0.0005]))]  # 0.5 mm into the cube

@@ -8,6 +8,9 @@ between the object's convex pieces and the hand's collision primitives. The sear
 (``found``: the object escaped) when the centroid reaches 0.5 m from where it started; it
 gives up after the time budget (``no escape found``). The budget counts this process's CPU
 time (``time.process_time``), so other jobs on a busy machine do not shorten the search.
+A check first compares spheres: when the object's sphere about its centroid misses the
+circumsphere of every hand primitive, the pose is free without asking Drake (most of the
+poses a search samples are far from the hand).
 
 Motion-validity resolution: OMPL's SE(3) distance here is |dx| + 2 r_obj d_SO3 (d_SO3 is the
 half rotation angle, r_obj the object's radius about its centroid), which bounds how far any

@@ -19,10 +19,13 @@ point of the object moves along an interpolated motion. Motions are checked at p
 moves more than 1.5 mm: neither a 3 mm part of the hand nor one of the object can pass
 through the other unseen.
 
-Goal: poses whose centroid lies ``max(0.5 m, hand radius + object radius + 1 cm) + 1 mm`` from the
-start (seeded directions, the start orientation). Beyond the hand's bounding sphere every
-pose is free and that exterior is connected, so reaching any pose 0.5 m away is the same as
-reaching these goal states.
+Goal: the hand's sphere is the sphere about the hub (the mean of the primitives' origins)
+that contains every primitive's circumsphere; the goal states are poses (seeded directions,
+the start orientation) whose centroid lies 1 mm beyond that radius plus the object's radius,
+so the object's sphere is clear of the hand's. From any such pose the straight line out from
+the hub keeps it clear, so the search samples only a box around the hand's sphere, and a path
+found is completed by that line to a centroid 0.5 m (``GOAL_DISTANCE``) from the start: the
+escape the protocol asks for.
 
 Start: where the final grasp penetrates the pieces (the controller allows 1 mm), every piece
 is eroded by the depth plus 0.1 mm (its faces moved inwards; a piece thinner than that
@@ -329,13 +332,14 @@ def search_escape(
 
     if not checker.valid(c, q0):
         return result(False, "start in collision")
-    r_goal = max(GOAL_DISTANCE, bounding_radius(hand_shapes, c) + checker.radius + 0.01) + 0.001
+    hub = checker._hub.copy()
+    r_goal = math.sqrt(checker._hub_reach2) + 0.001  # from the hub: the object's sphere clear of the hand's
     start_query(seed)  # before any OMPL object that owns a generator
     space = ob.SE3StateSpace()
     bounds = ob.RealVectorBounds(3)
     for k in range(3):
-        bounds.setLow(k, float(c[k] - r_goal - 0.05))
-        bounds.setHigh(k, float(c[k] + r_goal + 0.05))
+        bounds.setLow(k, float(min(hub[k] - r_goal, c[k]) - 0.05))
+        bounds.setHigh(k, float(max(hub[k] + r_goal, c[k]) + 0.05))
     space.setBounds(bounds)
     space.setSubspaceWeight(1, 2.0 * checker.radius)  # SO(3) distance is the half angle
     si = ob.SpaceInformation(space)
@@ -351,7 +355,7 @@ def search_escape(
     dirs = rng.normal(size=(_GOAL_STATES, 3))
     for d in dirs / np.linalg.norm(dirs, axis=1, keepdims=True):
         g = space.allocState()
-        set_state(g, c + r_goal * d, q0)
+        set_state(g, hub + r_goal * d, q0)
         goals.addState(g)
     pdef.setGoal(goals)
     if planner == "bitstar":
@@ -372,4 +376,8 @@ def search_escape(
     path = pdef.getSolutionPath()
     states = [state_arrays(path.getState(k)) for k in range(path.getStateCount())]
     algo.clear()
+    # clear of the hand's sphere: straight out from the hub to GOAL_DISTANCE from the start
+    x_end, q_end = states[-1]
+    out = (x_end - hub) / np.linalg.norm(x_end - hub)
+    states.append((hub + out * (GOAL_DISTANCE + np.linalg.norm(hub - c) + 0.001), q_end))
     return result(True, "escaped", states)

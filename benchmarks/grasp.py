@@ -1,25 +1,31 @@
-"""Benchmark of the grasp pipeline: the converged stop rule against the paper's, per object.
+"""Benchmark of the grasp pipeline: seconds per hypothesis and ``grasp OBJECT`` wall time,
+this code against a reference commit, in the same run.
 
 Each run is the real command line, ``python -m topo_drake.cli grasp OBJECT --workers W
---stop-rule RULE --out DIR --no-figures`` (2100 points, sigma 3 mm, seed 0), in a child
-process; the two rules alternate within each repeat so that a change of machine load hits
-both. Per object and rule, the medians over the repeats of:
+--out DIR --no-figures --quiet`` (2100 points, sigma 3 mm, seed 0), in a child process whose
+``PYTHONPATH`` is either this checkout or a temporary git worktree of the reference commit
+(``--reference-commit``, default ``REFERENCE``); the two alternate within each repeat so that
+a change of machine load hits both. Each code runs once untimed first (its numba kernels
+compile into its own tree; the convex decomposition is cached on disk). Per object and code,
+the medians over the repeats of:
 
-- the share of hypotheses with GLI >= 1.0 and the median GLI (quality; the same every repeat
-  unless a planner budget ran out, so the medians show the typical run);
-- control iterations per hypothesis (median over the hypotheses);
-- seconds per hypothesis (the hypotheses' own ``seconds``: approach, control, auto-grasp);
-- the command's wall time and its CPU time (user + system of the command and its workers);
+- seconds per hypothesis (the median of the hypotheses' own ``seconds``: approach, control
+  with its retries, auto-grasp) and CPU seconds per hypothesis (the command's CPU time, user
+  + system of it and its workers, over the hypotheses: start-up included);
+- the command's wall and CPU time; control iterations (median over the hypotheses);
+- the quality: the share of hypotheses with GLI >= 1.0, the median GLI, the mean tries;
 
-and the converged rule's ratio to the paper rule's figure of the same repeats. Targets:
-quality not below the paper rule's; at most 0.15 s per hypothesis and ``grasp cup`` at most
-3 s of wall time on 2 cores. The convex decomposition is cached on disk and warmed before
-timing. The load average is printed before and after (the machine may be shared).
+the ratio new / reference of the time figures, and whether the two codes wrote the same
+grasps.json (every field but timings and provenance). The load average is printed before
+and after each run (the machine may be shared: compare CPU seconds when it is loaded).
+Targets: at most 0.15 s per hypothesis and ``grasp cup`` at most 3 s of wall time on 2
+cores; the chair at most 25 s.
 
-Usage: python benchmarks/grasp.py [--objects cup,double_torus,scissors,toy,chair]
-       [--repeats 3] [--workers 2] [--reference]
-(--reference also times one task-map evaluation and one bare signed-distance query on the
-cup, so that seconds per hypothesis can be read as iterations x iteration cost.)
+``--rules`` instead compares the two stop rules (``--stop-rule paper`` and ``converged``)
+with this code.
+
+Usage: python benchmarks/grasp.py [--objects cup] [--repeats 3] [--workers 2]
+           [--reference-commit REF] [--rules]
 """
 
 from __future__ import annotations
@@ -32,124 +38,148 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
+#: the commit the ratios are measured against: the grasp loop before its per-iteration trims
+REFERENCE = "bb558ec"
 RULES = ("paper", "converged")
+TIMES = ("per_hypothesis", "cpu_per_hypothesis", "wall", "cpu")
+#: keys of grasps.json that hold timings or the provenance (left out of the comparison)
+TIMING_KEYS = {"seconds", "planning_seconds", "provenance"}
 
 
-def run_cli(obj: str, rule: str, workers: int, out: Path) -> dict:
-    """One ``topo-drake grasp`` run: its figures from grasps.json, wall and CPU seconds."""
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def run_cli(code: Path, obj: str, workers: int, out: Path, extra=()) -> dict:
+    """One ``topo-drake grasp`` run of the code at ``code``: its figures from grasps.json."""
     cmd = [sys.executable, "-m", "topo_drake.cli", "grasp", obj, "--workers", str(workers)]
-    cmd += ["--stop-rule", rule, "--out", str(out), "--no-figures", "--quiet"]
+    cmd += ["--out", str(out), "--no-figures", "--quiet", *extra]
+    env = dict(os.environ, PYTHONPATH=str(code))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=code, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     data = json.loads((out / "grasps.json").read_text())
-    assert data["scenario"]["stop_rule"]["kind"] == rule
     hyps = data["hypotheses"]
     g = np.array([h["max_gauss_linking"] for h in hyps], dtype=float)
+    n = max(1, len(hyps))
     return {
         "hypotheses": len(hyps),
         "gli1": float(np.mean(g >= 1.0)) if len(g) else 0.0,
         "median_gli": float(np.median(g)) if len(g) else float("nan"),
+        "tries": float(np.mean([h["tries"] for h in hyps])) if hyps else float("nan"),
         "iterations": float(np.median([h["iterations"] for h in hyps])) if hyps else float("nan"),
         "per_hypothesis": float(np.median([h["seconds"] for h in hyps])) if hyps else float("nan"),
+        "cpu_per_hypothesis": cpu / n,
         "wall": wall,
         "cpu": cpu,
+        "load": os.getloadavg()[0],
+        "json": stripped(data),
     }
 
 
-def warm_cache(obj: str) -> None:
-    """The object's convex decomposition into the on-disk cache (as the command computes it)."""
-    from topo_drake.collision import convex_decomposition
-    from topo_drake.io import load_points
-    from topo_drake.scenario import load_scenario
+def stripped(data):
+    """grasps.json without its timings and provenance (``TIMING_KEYS``), for comparison."""
+    if isinstance(data, dict):
+        return {k: stripped(v) for k, v in data.items() if k not in TIMING_KEYS}
+    if isinstance(data, list):
+        return [stripped(v) for v in data]
+    return data
 
-    convex_decomposition(load_points(obj).mesh, load_scenario("barrett").object.vhacd)
+
+@contextmanager
+def reference_tree(commit: str):
+    """A temporary detached git worktree of ``commit`` (removed afterwards)."""
+    tmp = Path(tempfile.mkdtemp(prefix="grasp-bench-ref-"))
+    tree = tmp / "tree"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        yield tree
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
+        subprocess.run(["rm", "-rf", str(tmp)], check=False)
 
 
-def reference() -> None:
-    """One task-map evaluation and one bare signed-distance query on the cup (ms)."""
-    from topo_drake.collision import convex_decomposition
-    from topo_drake.control.diagram import GraspDiagram
-    from topo_drake.control.task_map import SegmentTarget, evaluate_task_map
-    from topo_drake.grasp import subdivide_loop
-    from topo_drake.io import load_points
-    from topo_drake.planning import initial_configuration
-    from topo_drake.topology import find_loops, segment_frames
+def medians(runs: list[dict]) -> dict:
+    return {k: float(np.median([r[k] for r in runs])) for k in runs[0] if k != "json"}
 
-    cloud = load_points("cup")
-    loops = find_loops(cloud.points)
-    system = GraspDiagram(cloud.mesh, decomposition=convex_decomposition(cloud.mesh))
-    lp = next(lp for lp in loops.loops if lp.graspable)
-    target = SegmentTarget.from_frames(segment_frames(subdivide_loop(lp.vertices)), 0)
-    q, _ = initial_configuration(system, target)
-    system.set_q(system.run(target, q).q)
-    qo, n = system.query_object(), 300
-    t0 = time.perf_counter()
-    for _ in range(n):
-        evaluate_task_map(system.scene, target, system.scene.plant_context, qo)
-    t_map = (time.perf_counter() - t0) / n
-    t0 = time.perf_counter()
-    for _ in range(n):
-        qo.ComputeSignedDistancePairwiseClosestPoints(0.01)
-    t_sd = (time.perf_counter() - t0) / n
-    print(
-        f"reference (cup): one task-map evaluation {1e3 * t_map:.3f} ms, one bare signed-distance "
-        f"query {1e3 * t_sd:.3f} ms"
+
+def row(obj: str, name: str, m: dict, ratio: str) -> str:
+    return (
+        f"| {obj} | {name} | {m['hypotheses']:.0f} | {100 * m['gli1']:.0f} % | {m['median_gli']:.3f} | "
+        f"{m['tries']:.2f} | {m['iterations']:.0f} | {m['per_hypothesis']:.3f} | "
+        f"{m['cpu_per_hypothesis']:.3f} | {m['wall']:.1f} | {m['cpu']:.1f} | {m['load']:.1f} |{ratio}"
     )
+
+
+HEADER = (
+    "| object | {what} | hypotheses | GLI >= 1.0 | median GLI | mean tries | iterations | s per hypothesis "
+    "| CPU s per hypothesis | wall s | CPU s | load | ratio s/hyp | ratio CPU/hyp | ratio wall | ratio CPU |"
+)
+
+
+def compare(objects, repeats: int, workers: int, codes: dict, extras: dict, what: str) -> None:
+    """Alternate the named (code, extra options) over the repeats; print the table."""
+    names = list(codes)
+    table = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for obj in objects:
+            for name in names:  # untimed: numba kernels of that tree, V-HACD cache
+                run_cli(codes[name], obj, workers, Path(tmp) / f"warm_{obj}_{name}", extras[name])
+            runs = {name: [] for name in names}
+            for r in range(repeats):
+                for name in names:
+                    out = Path(tmp) / f"{obj}_{name}_{r}"
+                    res = run_cli(codes[name], obj, workers, out, extras[name])
+                    runs[name].append(res)
+                    shown = {k: round(v, 3) for k, v in res.items() if k != "json"}
+                    print(
+                        f"  {obj} {name} repeat {r}: {shown} (load now {load()})", file=sys.stderr, flush=True
+                    )
+            same = all(runs[names[0]][0]["json"] == x["json"] for n in names[1:] for x in runs[n])
+            table.append((obj, {n: medians(runs[n]) for n in names}, same))
+    print(f"load average after: {load()}")
+    print(f"{repeats} repeats, {workers} workers, medians; ratio = {names[-1]} / {names[0]}, same repeats")
+    print(HEADER.format(what=what))
+    print("|---" * 16 + "|")
+    for obj, med, same in table:
+        base = med[names[0]]
+        for name in names:
+            m = med[name]
+            ratio = (
+                " 1 | 1 | 1 | 1 |" if name == names[0] else "".join(f" {m[k] / base[k]:.2f} |" for k in TIMES)
+            )
+            print(row(obj, name, m, ratio))
+        print(f"{obj}: the same grasps.json (but timings) from {' and '.join(names)}: {same}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--objects", default="cup,double_torus,scissors,toy,chair")
+    ap.add_argument("--objects", default="cup")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--reference", action="store_true")
+    ap.add_argument("--reference-commit", default=REFERENCE)
+    ap.add_argument("--rules", action="store_true", help="compare the stop rules with this code instead")
     args = ap.parse_args()
     objects = [o.strip() for o in args.objects.split(",") if o.strip()]
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for obj in objects:
-            warm_cache(obj)
-            runs = {rule: [] for rule in RULES}
-            for r in range(args.repeats):
-                for rule in RULES:
-                    runs[rule].append(run_cli(obj, rule, args.workers, Path(tmp) / f"{obj}_{rule}_{r}"))
-                    print(f"  {obj} {rule} repeat {r}: {runs[rule][-1]}", file=sys.stderr, flush=True)
-            med = {
-                rule: {k: float(np.median([x[k] for x in runs[rule]])) for k in runs[rule][0]}
-                for rule in RULES
-            }
-            rows.append((obj, med))
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{args.repeats} repeats, {args.workers} workers, medians; ratio = converged / paper, same repeats")
-    print(
-        "| object | rule | hypotheses | GLI >= 1.0 | median GLI | iterations | s per hypothesis | "
-        "wall s | CPU s | ratio s/hyp | ratio wall |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for obj, med in rows:
-        for rule in RULES:
-            m = med[rule]
-            ratio = ""
-            if rule == "converged":
-                p = med["paper"]
-                ratio = f" {m['per_hypothesis'] / p['per_hypothesis']:.2f} | {m['wall'] / p['wall']:.2f} |"
-            else:
-                ratio = " 1 | 1 |"
-            print(
-                f"| {obj} | {rule} | {m['hypotheses']:.0f} | {100 * m['gli1']:.0f} % | {m['median_gli']:.3f} | "
-                f"{m['iterations']:.0f} | {m['per_hypothesis']:.3f} | {m['wall']:.1f} | {m['cpu']:.1f} |{ratio}"
-            )
-    if args.reference:
-        reference()
+    print(f"load average before: {load()} on {os.cpu_count()} CPUs", flush=True)
+    if args.rules:
+        codes = {rule: ROOT for rule in RULES}
+        extras = {rule: ("--stop-rule", rule) for rule in RULES}
+        compare(objects, args.repeats, args.workers, codes, extras, "rule")
+        return
+    with reference_tree(args.reference_commit) as ref:
+        codes = {f"reference {args.reference_commit}": ref, "this code": ROOT}
+        compare(objects, args.repeats, args.workers, codes, dict.fromkeys(codes, ()), "code")
 
 
 if __name__ == "__main__":

@@ -294,6 +294,15 @@ class HandScene(HandKinematics):
         pair per link, hand-object only). The plant context must hold the configuration the
         query object was evaluated at (defaults: the scene's own).
         """
+        P, J, J_palm, sd = self.stacked_task_kinematics(plant_context, query_object, max_distance)
+        return self._split_curves(P[:-1]), self._split_curves(J), P[-1], J_palm, sd
+
+    def stacked_task_kinematics(self, plant_context=None, query_object=None, max_distance: float = 0.01):
+        """``task_kinematics`` with the control curves stacked in curve order, not split.
+
+        Returns (P (n+1,3): the n control-curve vertices then the palm centre (m), J (n,3,6+nu)
+        the vertices' Jacobians, the palm centre's Jacobian (3,6+nu), ``SignedDistanceResult``).
+        """
         check_max_distance(max_distance)
         qo = query_object if query_object is not None else self.query_object()
         ctx = self._ctx(plant_context)
@@ -302,7 +311,7 @@ class HandScene(HandKinematics):
         J = self._kinematic_jacobians(ctx)
         recs = pick_pairs(self, qo.ComputeSignedDistancePairwiseClosestPoints(max_distance), False, False)
         sd = distance_result(self, ctx, recs, float(max_distance))
-        return self._split_curves(P[:-1]), self._split_curves(J), P[-1], self._palm_centre_jacobian(ctx), sd
+        return P, J, self._palm_centre_jacobian(ctx), sd
 
     # ---------------------------------------------------------------- geometry queries
     def query_object(self):

@@ -22,6 +22,7 @@ enforced by projecting dp onto those half-spaces.
 One update is one control iteration of ``period`` seconds of simulated time.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,6 +150,10 @@ class TopologyController(LeafSystem):
         # coordinates of u whose speed limit is 0 stay where they are (a gripper that keeps
         # its pre-shape opening while the palm moves; auto-grasp closes it afterwards)
         self._moving = np.r_[np.ones(6), (self.params.finger_speed(scene.hand) > 0).astype(float)]
+        # per-step constants: K of the task error, |u_dot| limits (inf where unlimited)
+        self._gains = self.params.gains(self.l)
+        limit = self.params.finger_speed(scene.hand)
+        self._finger_divisor = np.where(limit > 0, limit, np.inf)
 
     def set_state(self, context, q) -> None:
         """Set the configuration q (nq,) and reset the iteration counter."""
@@ -167,7 +172,7 @@ class TopologyController(LeafSystem):
         q = context.get_discrete_state(self._q_index).get_value()
         gamma = self.get_input_port(0).Eval(context)
         J = self.get_input_port(1).Eval(context)
-        u = self.scene.pose_u_from(q)[1]
+        u = self.scene._split_q(q)[2]
         dp, ok = self.step(gamma, J, u)
         distances, rows = self.get_input_port(2).Eval(context)
         dp = self.safe_step(dp * self._moving, distances, rows * self._moving)
@@ -210,15 +215,15 @@ class TopologyController(LeafSystem):
 
     def _clamp(self, dp: np.ndarray) -> np.ndarray:
         """Scale dp so the palm and finger speeds stay within their limits."""
-        p, hand = self.params, self.scene.hand
+        p = self.params
         scale = 1.0
-        w, v = np.linalg.norm(dp[:3]), np.linalg.norm(dp[3:6])
+        dw, dv = dp[:3], dp[3:6]
+        w, v = math.sqrt(dw.dot(dw)), math.sqrt(dv.dot(dv))  # np.linalg.norm's arithmetic
         if w > p.max_angular_speed:
             scale = min(scale, p.max_angular_speed / w)
         if v > p.max_speed:
             scale = min(scale, p.max_speed / v)
-        limit = p.finger_speed(hand)
-        ratio = np.abs(dp[6:]) / np.where(limit > 0, limit, np.inf)
+        ratio = np.abs(dp[6:]) / self._finger_divisor
         if ratio.max(initial=0.0) > 1.0:
             scale = min(scale, 1.0 / ratio.max())
         return dp * scale
@@ -234,7 +239,7 @@ class JacobianTransposeController(TopologyController):
         self._metric = np.concatenate([np.full(3, w), np.ones(3), u_w])
 
     def step(self, gamma, J, u):
-        e = self.params.gains(self.l) * task_error(gamma, self.l, self.params.delta)
+        e = self._gains * task_error(gamma, self.l, self.params.delta)
         dp = self._clamp(self.params.alpha / self.params.period * self._metric * (J.T @ e))
         return dp, bool(np.linalg.norm(dp) > 1e-9)
 
@@ -264,7 +269,7 @@ class DiffIKController(TopologyController):
         self._v0 = np.zeros(self.n_t)
 
     def step(self, gamma, J, u):
-        V = self.params.gains(self.l) * task_error(gamma, self.l, self.params.delta)
+        V = self._gains * task_error(gamma, self.l, self.params.delta)
         self._q_local[6:] = np.clip(u, self.scene.hand.u_lower, self.scene.hand.u_upper)
         result = DoDifferentialInverseKinematics(
             self._q_local, self._v0, V, np.ascontiguousarray(J), self._dik

@@ -25,6 +25,7 @@ p = (palm pose, u) in the tangent ordering of ``topo_drake.scene``.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,18 +112,15 @@ def evaluate_task_map(
         target: the segment frame.
         plant_context: plant context holding q; query_object: SceneGraph QueryObject at the same q.
     """
-    curves, jacs, x_palm, J_palm, sd = scene.task_kinematics(
-        plant_context, query_object, max(d0, safety_distance)
-    )
-    basis = np.stack([target.V1, target.V2])
-    l = len(curves)
-    n_t = scene.hand.n_tangent
+    P, JP, J_palm, sd = scene.stacked_task_kinematics(plant_context, query_object, max(d0, safety_distance))
+    lay = _layout(scene)
+    l = lay.l
     gamma = np.empty(l + 3)
-    J = np.empty((l + 3, n_t))
-    gamma[:l], J[:l] = _windings(curves, jacs, target, basis)
+    J = np.empty((l + 3, lay.n_t))
+    X_all = P[:-1]
+    gamma[:l], J[:l] = _windings(X_all, JP, target, lay)
     # d: distinct vertices of all curves (shared ones, e.g. the thumb, counted once)
-    keep = distinct_vertices(scene.hand)
-    X, JX = np.concatenate(curves)[keep], np.concatenate(jacs)[keep]
+    X, JX = X_all[lay.keep], JP[lay.keep]
     s = (X - target.M) @ target.T
     a, da = _smooth_abs(s)
     gamma[l] = a.mean()
@@ -131,22 +129,66 @@ def evaluate_task_map(
     gamma[l + 1], J[l + 1] = collision_potential(sd.distances, sd.jacobian, d0)
     # r: palm centre's distance to the approach line M_i + t V_i1 (V_i2 for a hand whose
     # start axis is V2) after projection onto Pi_i
-    across = target.V1 if scene.hand.start_axis == "V2" else target.V2
-    r, dr = _smooth_abs(np.array([(x_palm - target.M) @ across]))
+    across = target.V1 if lay.across_v1 else target.V2
+    r, dr = _smooth_abs(np.array([(P[-1] - target.M) @ across]))
     gamma[l + 2] = r[0]
     J[l + 2] = dr[0] * (across @ J_palm)
     return gamma, J, sd
 
 
-def _windings(curves, jacs, target: SegmentTarget, basis: np.ndarray):
+@dataclass(frozen=True)
+class _Layout:
+    """How a scene's stacked control-curve vertices split into curves (fixed per hand).
+
+    l: curves; n_t: tangent dimension 6+nu; bounds: (start, end) rows of each curve; equal:
+    every curve has bounds[0]'s length (then they are wound as one batch); keep: rows of the
+    distinct vertices (``distinct_vertices``); across_v1: r measures along V_i1 (a hand whose
+    start axis is V2) rather than V_i2.
+    """
+
+    l: int
+    n_t: int
+    bounds: tuple
+    equal: bool
+    keep: np.ndarray
+    across_v1: bool
+
+
+_LAYOUTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _layout(scene) -> _Layout:
+    lay = _LAYOUTS.get(scene)
+    if lay is None:
+        hand = scene.hand
+        bounds = tuple(scene._curve_bounds)
+        lay = _Layout(
+            l=len(hand.control_curves),
+            n_t=hand.n_tangent,
+            bounds=bounds,
+            equal=len({e - b for b, e in bounds}) == 1,
+            keep=distinct_vertices(hand),
+            across_v1=hand.start_axis == "V2",
+        )
+        _LAYOUTS[scene] = lay
+    return lay
+
+
+def _windings(X_all, JP, target: SegmentTarget, lay: _Layout):
     """w_j (l,) and their Jacobians (l, 6+nu): the curves projected onto Pi_i in the basis
-    (V_i1, V_i2), winding around M_i (``invariants.winding_number_gradient``, batched)."""
-    w = np.empty(len(curves))
-    J = np.empty((len(curves), jacs[0].shape[-1]))
-    same = len({len(c) for c in curves}) == 1
-    groups = [list(range(len(curves)))] if same else [[j] for j in range(len(curves))]
-    for idx in groups:
-        X = np.stack([curves[j] for j in idx])
+    (V_i1, V_i2), winding around M_i (``invariants.winding_number_gradient``, batched).
+
+    X_all (n,3): the stacked curve vertices (m); JP (n,3,6+nu): their Jacobians."""
+    basis = np.stack([target.V1, target.V2])
+    l = lay.l
+    w = np.empty(l)
+    J = np.empty((l, JP.shape[-1]))
+    if lay.equal:
+        n = lay.bounds[0][1] - lay.bounds[0][0]
+        groups = [(list(range(l)), X_all.reshape(l, n, 3), JP.reshape(l, n, 3, JP.shape[-1]))]
+    else:
+        groups = [([j], X_all[b:e][None], JP[b:e][None]) for j, (b, e) in enumerate(lay.bounds)]
+    for idx, X, JX in groups:
         uv = (X - target.M) @ basis.T  # (k, n, 2) coordinates in Pi_i
         try:
             wk, g = winding_number_gradient(uv, _what="projected control curve")
@@ -154,7 +196,7 @@ def _windings(curves, jacs, target: SegmentTarget, basis: np.ndarray):
             wk, g = winding_number_gradient(uv + 1e-7, _what="projected control curve")
         g3 = g @ basis  # (k, n, 3)
         w[idx] = wk
-        J[idx] = np.einsum("kni,knij->kj", g3, np.stack([jacs[j] for j in idx]))
+        J[idx] = np.einsum("kni,knij->kj", g3, JX)
     return w, J
 
 

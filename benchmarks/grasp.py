@@ -45,7 +45,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the commit the ratios are measured against: the grasp loop before its per-iteration trims
-REFERENCE = "bb558ec"
+REFERENCE = "4898050"
 RULES = ("paper", "converged")
 TIMES = ("per_hypothesis", "cpu_per_hypothesis", "wall", "cpu")
 #: keys of grasps.json that hold timings or the provenance (left out of the comparison)

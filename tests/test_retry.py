@@ -58,18 +58,27 @@ def test_a_start_that_fails_is_retried_and_the_retry_links(cup, runs):
     stuck = [s for s, (once, paper) in enumerate(runs) if once.max_gauss_linking < GLI_LINKED]
     rescued = [s for s in stuck if runs[s][1].accepted and runs[s][1].max_gauss_linking >= GLI_LINKED]
     assert rescued, "no cup segment ends in a local minimum that the paper's start escapes"
-    for s in rescued[:2]:
+    retried_twice = 0
+    for s in rescued[:3]:
         once, paper = runs[s]
         assert once.tries == 1  # the local minimum
-        retried = _segment(cup, s, "rrt", 4)
+        # two tries: the first may hand over early (``retry.HANDOVER``), the second is the last
+        # and runs to the stop rule, so it is the paper's run exactly
+        retried = _segment(cup, s, "rrt", 2)
+        first = retried.tries_gauss_linking[0]
+        if first >= GLI_LINKED:  # the first run, cut where it stalled, links: it is kept
+            assert retried.tries == 1 and retried.max_gauss_linking == first
+            continue
+        retried_twice += 1
         assert retried.tries == 2 and retried.start_kind == "retry"
-        assert retried.tries_gauss_linking == [once.max_gauss_linking, paper.max_gauss_linking]
+        assert retried.tries_gauss_linking == [first, paper.max_gauss_linking]
         # the kept grasp is the paper's run, bit for bit
         assert retried.gauss_linking == paper.gauss_linking and retried.pose == paper.pose
         assert retried.iterations == paper.iterations
         # the recorded path leads from the first start to where the kept run began
         assert retried.approach_path[0] == pytest.approx(retried.start_pose, abs=1e-9)
         assert retried.approach_path[-1] == pytest.approx(paper.start_pose, abs=1e-9)
+    assert retried_twice >= 1
 
 
 def test_every_retried_hypothesis_replays(cup, runs):
@@ -120,7 +129,8 @@ def test_tries_are_bounded_and_every_retry_start_is_free(cup, runs):
     for s in stuck[:4]:
         hyp = _segment(cup, s, "rrt", 3)
         assert 1 < hyp.tries <= 3 and len(hyp.tries_gauss_linking) == hyp.tries
-        assert hyp.tries_gauss_linking[0] == runs[s][0].max_gauss_linking  # the first run again
+        # the first run again: with a retry after it, it may hand over early (``retry.HANDOVER``)
+        assert hyp.tries_gauss_linking[0] == _segment(cup, s, "rrt", 2).tries_gauss_linking[0]
         assert hyp.max_gauss_linking == max(hyp.tries_gauss_linking)
         if hyp.tries == 3 and hyp.max_gauss_linking < GLI_LINKED:
             used_all.append(s)
@@ -178,3 +188,30 @@ def test_experiment_tables_show_the_retried_and_the_smoothed_share():
     )
     cols = grasp_columns(rec)
     assert cols["GLI>=1.0"] == "50 %" and cols["smoothed GLI>=1.0"] == "50 %" and cols["retried"] == 2
+
+
+def test_a_stalled_run_hands_over_on_the_same_trajectory(cup):
+    """From the paper's start, segment 3's windings stall short of a turn: with the hand-over
+    (``retry.HANDOVER``) the run stops earlier, "handed over", at the first iteration k where
+    its windings (evaluated here again, iterate by iterate, through the task map) gained
+    under the rule's min_gain over the last ``HANDOVER.window`` iterations while below
+    ``HANDOVER.winding``; and its iterates are the full run's first k + 1, bit for bit."""
+    from topo_drake.planning import initial_configuration
+    from topo_drake.retry import HANDOVER
+
+    work, system = cup
+    target = work.items[3][2]
+    q0, _ = initial_configuration(system, target)
+    full = system.run(target, q0)
+    Q = system.control_iterates().copy()
+    short = system.run(target, q0, handover=HANDOVER)
+    Qs = system.control_iterates().copy()
+    assert short.reason == "handed over" and short.iterations < full.iterations
+    assert len(Qs) == short.iterations + 1 and np.array_equal(Qs, Q[: len(Qs)])
+    l = system.task_map.num_windings
+    w = np.array([system.task_coordinates(q, target)[:l] for q in Q[: len(Qs)]])
+    h, gain = HANDOVER.window, system.stop_rule.min_gain
+    k = next(
+        k for k in range(h, len(w)) if np.max(w[k] - w[k - h]) < gain and np.max(w[k]) < HANDOVER.winding
+    )
+    assert k == short.iterations

@@ -108,6 +108,30 @@ def test_converged_rule_does_not_stop_while_a_signal_changes(still_changing):
         assert stopped == 200 and monitor.reason == "converged"
 
 
+def _run_handover(records, handover):
+    monitor = StopMonitor(RULE, handover)
+    for k, gamma in enumerate(records):
+        if monitor.add(gamma, 0.005, True):
+            return k, monitor
+    return None, monitor
+
+
+def test_a_run_a_retry_follows_hands_over_once_stalled_short_of_a_turn():
+    """Windings rising by 0.01 turns per iteration to 0.5, then flat: with a hand-over window of
+    20 iterations the gain w[k] - w[k-20] falls below 0.01 at k = 50 + 20 = 70, while the
+    paper's 40-iteration window would wait until 90; flat at 0.8 (above the 0.6 bound) the
+    run does not hand over and stops by the paper's rule."""
+    from topo_drake.control.stop_rule import Handover
+
+    low = [_gamma(min(k, 50) * 0.01) for k in range(300)]
+    stopped, monitor = _run_handover(low, Handover(window=20, winding=0.6))
+    assert (stopped, monitor.reason) == (70, "handed over")
+    assert _run_handover(low, None)[0] == 90  # no hand-over: the paper's rule
+    high = [_gamma(min(k, 80) * 0.01) for k in range(300)]
+    stopped, monitor = _run_handover(high, Handover(window=20, winding=0.6))
+    assert (stopped, monitor.reason) == (120, "converged")
+
+
 def test_monitor_stuck_and_safe_index():
     monitor = StopMonitor(StopRule(stuck_iterations=3, max_penetration=0.001))
     distances = [0.004, 0.002, -0.0005, -0.003, -0.002]

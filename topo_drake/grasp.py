@@ -35,7 +35,7 @@ from topo_drake.errors import NoLoopsError, ParameterError
 from topo_drake.hands import get_hand
 from topo_drake.hypotheses import GraspHypothesis, GraspResult, control_and_score, score_with_every_loop
 from topo_drake.ranking import rank_hypotheses
-from topo_drake.retry import DEFAULT_TRIES, RETRY_APPROACHES, check_tries, retry_unlinked
+from topo_drake.retry import DEFAULT_TRIES, HANDOVER, RETRY_APPROACHES, check_tries, retry_unlinked
 from topo_drake.smoothing import score_smoothed, smoothed_loops
 from topo_drake.topology import find_loops, segment_frames
 from topo_drake.workers import default_workers, run_in_workers
@@ -106,12 +106,14 @@ def grasp_segment(
         hyp.seconds = time.perf_counter() - t0
         return hyp
 
-    def attempt(q) -> dict:
-        return control_and_score(system, loop_vertices, target, q, stop_rule, w0)
-
     hyp.accepted = True
     tries = tries if approach in RETRY_APPROACHES else 1
-    first = attempt(q_control)
+
+    def attempt(q, retry_follows: bool) -> dict:
+        handover = HANDOVER if retry_follows else None
+        return control_and_score(system, loop_vertices, target, q, stop_rule, w0, handover)
+
+    first = attempt(q_control, tries > 1)
     outcome = retry_unlinked(system, target, hyp, q_control, first, attempt, tries, segment_seed(seed, k, i))
     for key, value in outcome.items():
         setattr(hyp, key, value)

@@ -207,14 +207,15 @@ def score_with_every_loop(hypotheses, loops_vertices, closed: bool = False) -> N
             )
 
 
-def control_and_score(system, loop_vertices, target, q, stop_rule, w0) -> dict:
+def control_and_score(system, loop_vertices, target, q, stop_rule, w0, handover=None) -> dict:
     """One controller run from plant positions q (nq,), auto-grasp and the Gauss linking score
     with the closed loop ``loop_vertices`` (s, 3) (m): the ``GraspHypothesis`` fields of the
-    final grasp by name (``w0`` (l,): the windings reported when the run logged none)."""
+    final grasp by name (``w0`` (l,): the windings reported when the run logged none;
+    ``handover``: ``control.stop_rule.Handover`` of a run that a retry follows, or None)."""
     from topo_drake.autograsp import auto_grasp  # loads pydrake
     from topo_drake.poses import pose_to_list  # loads pydrake
 
-    run = system.run(target, q, stop_rule)
+    run = system.run(target, q, stop_rule, handover)
     grasp = auto_grasp(system, run.q)
     pose, u = system.scene.pose_u_from(grasp.q)
     system.set_q(grasp.q)

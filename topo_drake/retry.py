@@ -23,6 +23,14 @@ The approach planner (``planning.approach.plan_approach``) connects the hypothes
 start to the retry start; a start it cannot reach is skipped, and the path is recorded on the
 hypothesis.
 
+A run that a retry follows hands over early when it stalls short of a turn (``HANDOVER``,
+``control.stop_rule.Handover``): its windings gained under the stop rule's ``min_gain`` over
+the last 50 control iterations while the largest is below 0.6 turns (the fingers stalled on
+the bar). On the built-in cup (seed 0) 23 of its 44 runs meet the criterion somewhere; the 4
+of them that link in the end link when cut there too, 3 that do not link do when cut (the
+auto-grasp closes the hand from where the run stops), and the cuts save 26 % of the control
+iterations. The last run a hypothesis may make runs to the stop rule.
+
 Only approaches that plan retry (``RETRY_APPROACHES``: ``rrt``): the paper's procedure
 (``--approach straight``) runs the controller once per segment, from the paper's start.
 """
@@ -34,9 +42,12 @@ import itertools
 import numpy as np
 
 from topo_drake.constants import GLI_LINKED
+from topo_drake.control.stop_rule import Handover
 
 #: Default number of controller runs per hypothesis (the first and up to 3 retries).
 DEFAULT_TRIES = 4
+#: When a run that a retry follows stops early (see the module doc).
+HANDOVER = Handover(window=50, winding=0.6)
 #: Approach modes whose hypotheses are retried (a planner makes any free start reachable).
 RETRY_APPROACHES = ("rrt",)
 
@@ -93,7 +104,8 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
             ``planning_seconds`` and ``start_kind`` "retry" describe the path to the start used).
         q_first: where the first run started (nq,); a retry start at that pose is skipped.
         first: the first run's outcome (a dict of hypothesis fields, ``grasp.control_and_score``).
-        attempt: q (nq,) -> outcome, one controller run, auto-grasp and score from q.
+        attempt: (q (nq,), whether another run may follow) -> outcome, one controller run,
+            auto-grasp and score from q.
         tries: the most controller runs in all (``check_tries``). seed: seeds the planner.
 
     Returns:
@@ -123,7 +135,7 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
         plan = plan_approach(system, [begin], [start], seed=seed + 2 + n, checker=checker, **options)
         if not plan.ok:
             continue
-        outcome = attempt(q)
+        outcome = attempt(q, len(glis) + 1 < tries)
         glis.append(outcome["max_gauss_linking"])
         if outcome["max_gauss_linking"] > best["max_gauss_linking"]:
             best, path_of_best, q_of_best = outcome, plan, q

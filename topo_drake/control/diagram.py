@@ -29,7 +29,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from topo_drake.control.controllers import ControllerParams, make_controller
-from topo_drake.control.stop_rule import StopMonitor, StopRule
+from topo_drake.control.stop_rule import Handover, StopMonitor, StopRule
 from topo_drake.control.task_map import TopologyTaskMap
 from topo_drake.scenario import load_scenario, scenario_for
 from topo_drake.scene import HandScene
@@ -148,9 +148,10 @@ class GraspDiagram:
         self.diagram.ForcedPublish(self.context)
 
     # ------------------------------------------------------------------ control
-    def run(self, target, q0, rule: StopRule | None = None) -> ControlRun:
+    def run(self, target, q0, rule: StopRule | None = None, handover: Handover | None = None) -> ControlRun:
         """Drive the hand from q0 towards the topology goal around ``target``; see module doc.
-        ``rule`` defaults to the scenario's stop rule."""
+        ``rule`` defaults to the scenario's stop rule; ``handover``: stop a stalled run early
+        (``stop_rule.Handover``, for a run a retry follows)."""
         rule = self.stop_rule if rule is None else rule
         t0 = time.perf_counter()
         self.context.SetTime(0.0)
@@ -160,7 +161,7 @@ class GraspDiagram:
         log.Clear()
         gamma_port = self.task_map.GetOutputPort("task_coordinates")
         distance_port = self.task_map.GetOutputPort("min_distance")
-        stop = StopMonitor(rule)
+        stop = StopMonitor(rule, handover)
         controller, ctx, tm_ctx = self.controller, self.controller_context, self.task_map_context
 
         def monitor(root_context):

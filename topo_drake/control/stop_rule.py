@@ -18,6 +18,11 @@ Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
 Both also stop after ``stuck_iterations`` consecutive unusable controller steps and at
 ``max_iterations``.
 
+A run that another start will follow when it does not link (``topo_drake.retry``) can also
+hand over early (``Handover``): its windings gained less than ``min_gain`` over the last
+``Handover.window`` iterations while the largest stays below ``Handover.winding`` turns (the
+fingers stalled on the bar well short of a turn, a local minimum of the task error).
+
 The paper's rule is the default: the converged rule halves the CPU time per hypothesis and
 links more often on the cup, double torus and toy, but less often on the chair (GLI >= 1.0
 in 19 % of 264 hypotheses against 25 %) and by one hypothesis less on the scissors
@@ -87,6 +92,16 @@ class StopRule:
         return self
 
 
+@dataclass(frozen=True)
+class Handover:
+    """When a run that a retry follows stops early (see the module doc): the windings gained
+    less than the rule's ``min_gain`` over ``window`` iterations and the largest is below
+    ``winding`` (turns)."""
+
+    window: int = 50
+    winding: float = 0.6
+
+
 class StopMonitor:
     """The stop rule over one run's per-iteration records.
 
@@ -95,13 +110,14 @@ class StopMonitor:
     c, r (m)), the smallest hand-object signed distance (m) and whether the controller's step
     was usable; it returns True when the run stops after it. Afterwards ``reason`` is
     "converged" (the rule's criterion held), "stuck" (``stuck_iterations`` consecutive
-    unusable steps) or "iteration cap"; ``safe_index`` is the last iteration whose min
-    distance was above ``-max_penetration``; ``windings`` (k+1, l) holds the records' winding
-    numbers (turns).
+    unusable steps), "handed over" (``handover``'s criterion held) or "iteration cap";
+    ``safe_index`` is the last iteration whose min distance was above ``-max_penetration``;
+    ``windings`` (k+1, l) holds the records' winding numbers (turns).
     """
 
-    def __init__(self, rule: StopRule):
+    def __init__(self, rule: StopRule, handover: Handover | None = None):
         self.rule = rule.check()
+        self.handover = handover
         self._windings: list[np.ndarray] = []
         self._recent: deque = deque(maxlen=rule.settle_window)  # (w_1..w_l, d, c) per record
         self._tolerance = None
@@ -136,7 +152,16 @@ class StopMonitor:
         if self._converged(k):
             self.reason = "converged"
             return True
+        if self._stalled(k):
+            self.reason = "handed over"
+            return True
         return False
+
+    def _stalled(self, k: int) -> bool:
+        h, w = self.handover, self._windings
+        if h is None or k < h.window:
+            return False
+        return bool(np.max(w[k] - w[k - h.window]) < self.rule.min_gain and np.max(w[k]) < h.winding)
 
     def _converged(self, k: int) -> bool:
         rule, w = self.rule, self._windings

@@ -27,6 +27,7 @@ from topo_drake.errors import ParameterError
 from topo_drake.planning import initial_configuration
 from topo_drake.planning.start import start_u
 from topo_drake.poses import as_pose, interpolate_poses, pose_to_list, with_floating_pose
+from topo_drake.retry import HANDOVER
 
 log = logging.getLogger(__name__)
 
@@ -69,11 +70,11 @@ def _field(h, name, default=None):
     return h.get(name, default) if isinstance(h, dict) else getattr(h, name, default)
 
 
-def record_control(system, target, q0, stop_rule=None):
-    """Run ``system.run(target, q0)`` and return (ControlRun, list of (nq,) q): the q of every
-    control iteration (the diagram's per-iteration log), up to the iterate the run returns
-    (the last one within its penetration tolerance)."""
-    run = system.run(target, q0, stop_rule)
+def record_control(system, target, q0, stop_rule=None, handover=None):
+    """Run ``system.run(target, q0, stop_rule, handover)`` and return (ControlRun, list of (nq,)
+    q): the q of every control iteration (the diagram's per-iteration log), up to the iterate
+    the run returns (the last one within its penetration tolerance)."""
+    run = system.run(target, q0, stop_rule, handover)
     iterates = [np.array(q, dtype=np.float64) for q in system.control_iterates()[: run.index + 1]]
     return run, iterates
 
@@ -203,7 +204,9 @@ def grasp_trajectory(system, hypothesis, loop_vertices=None, stop_rule=None) -> 
     pose, u = _field(hypothesis, "pose"), _field(hypothesis, "u")
     best = None
     for q0 in candidates:
-        run, iterates = record_control(system, target, q0, stop_rule)
+        # a run that handed over to a retry (``retry.HANDOVER``) stops where it did again
+        handover = HANDOVER if _field(hypothesis, "stop") == "handed over" else None
+        run, iterates = record_control(system, target, q0, stop_rule, handover)
         grasp = auto_grasp(system, run.q)
         deviation = _deviation(scene, grasp.q, pose, u)
         if best is None or deviation < best[-1]:

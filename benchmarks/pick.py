@@ -93,6 +93,9 @@ def main() -> None:
                     **r.counts(),
                     "seconds": r.seconds,
                     "through_hole": through_hole(r, name, scale),
+                    "loops": len(r.loops),
+                    "picked": r.picked,
+                    "attempts": [a.to_dict() for a in r.attempts],
                     "error": "",
                 }
             except TopoDrakeError as exc:

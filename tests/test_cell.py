@@ -160,6 +160,30 @@ def test_approach_preshape_opens_each_hand_as_its_description_says():
     np.testing.assert_allclose(open_preshape(wsg, [0.06]), [0.06])
 
 
+def test_same_grasp_is_the_palm_pose_within_the_distance_and_angle(scenario):
+    """Constructed palm poses: moved 2 cm and turned 15 degrees about any axis is the same
+    grasp as the default tolerances (3 cm, 0.35 rad) count it; 4 cm away, or turned 180
+    degrees about the approach axis (the Barrett's thumb where its two fingers were), is not."""
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+    from topo_drake.cell.grasps import same_grasp
+
+    ex = scenario.execution
+    X = RigidTransform(RollPitchYaw(0.3, -0.2, 1.0), [0.6, -0.1, 0.2])
+
+    def moved(axis, deg, shift):
+        turn = RotationMatrix(AngleAxis(np.radians(deg), np.asarray(axis, float) / np.linalg.norm(axis)))
+        return RigidTransform(X.rotation().multiply(turn), X.translation() + np.asarray(shift))
+
+    for axis in ([1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]):
+        assert same_grasp(X, moved(axis, 15, [0.02, 0, 0]), ex.same_distance, ex.same_angle)
+        assert same_grasp(moved(axis, 15, [0, 0.02, 0]), X, ex.same_distance, ex.same_angle)
+        assert not same_grasp(X, moved(axis, 25, [0, 0, 0]), ex.same_distance, ex.same_angle)
+    assert not same_grasp(X, moved([0, 0, 1], 0, [0, 0.04, 0]), ex.same_distance, ex.same_angle)
+    assert not same_grasp(X, moved([0, 0, 1], 180, [0, 0, 0]), ex.same_distance, ex.same_angle)
+
+
 def test_scenario_errors_are_one_line(tmp_path):
     with pytest.raises(InputError, match="unknown cell scenario 'nope'"):
         load_cell_scenario("nope")

@@ -118,6 +118,16 @@ def open_preshape(hand, u_grasp, pre_shape=None) -> np.ndarray:
     return u
 
 
+def same_grasp(X_a: RigidTransform, X_b: RigidTransform, distance: float, angle: float) -> bool:
+    """Whether two palm poses are the same grasp: origins within ``distance`` (m) and
+    rotations within ``angle`` (rad, the angle of the relative rotation)."""
+    X_a, X_b = RigidTransform(X_a), RigidTransform(X_b)
+    d = float(np.linalg.norm(X_a.translation() - X_b.translation()))
+    R = X_a.rotation().inverse().multiply(X_b.rotation()).matrix()
+    turn = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+    return d <= distance and turn <= angle
+
+
 def approach_blocked(model, waypoints, u, clearance: float, resolution: float, free_end: float):
     """The fraction of the straight approach (joint waypoints (k,7), hand at u) where the
     robot first comes closer than ``clearance`` to the table or the perceived object, or None.

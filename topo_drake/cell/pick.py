@@ -13,7 +13,9 @@
    hypothesis' spread) and its grasp (``reach.solve_ik``); unreachable ones keep the reason.
 4. The best reachable hypotheses, in turn, are planned (OMPL from home to the pre-grasp, the
    straight final approach, the straight lift) and timed (Toppra), then executed in physics
-   (``execute``) until one lifts the object or ``attempts`` have been executed.
+   (``execute``) until one lifts the object or ``attempts`` have been executed. A hypothesis
+   whose palm pose is that of one already executed and failed (``grasps.same_grasp``) is
+   skipped: the hand would meet the object as it did there.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from topo_drake.cell.grasps import (
     open_preshape,
     orient_loops,
     pregrasp_pose,
+    same_grasp,
     slab_mesh,
     table_slab,
 )
@@ -231,8 +234,21 @@ def pick(
     executed = 0
     picked = None
     html = None
+    failed = []  # palm poses (RigidTransform) of the executed hypotheses that failed
+    ex_settings = sc.execution
     for a in found:
         if not a.reachable or executed >= attempts:
+            continue
+        like = next(
+            (
+                k
+                for k, X in failed
+                if same_grasp(X, as_pose(a.pose), ex_settings.same_distance, ex_settings.same_angle)
+            ),
+            None,
+        )
+        if like is not None:
+            a.reason = f"the same grasp as hypothesis {like}, which was executed and failed"
             continue
         t = time.perf_counter()
         bar.stage(f"plan {a.rank}")
@@ -348,6 +364,7 @@ def pick(
         a.lifted = ex.success
         if not ex.success:
             a.reason = ex.reason
+            failed.append((a.rank, as_pose(a.pose)))
         if meshcat is not None and html_path is not None:
             ex.station.meshcat_visualizer.PublishRecording()
             meshcat.SetCameraPose(VIEWER_CAMERA, VIEWER_TARGET)

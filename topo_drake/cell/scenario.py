@@ -113,7 +113,9 @@ class Execution:
 
     close_seconds: the fingers move from the pre-shape to the auto-grasp configuration in
     this time, then squeeze for squeeze_seconds; lift (m) straight up; hold (s); success when
-    the object ends success_height (m) above its start and touches the hand.
+    the object ends success_height (m) above its start and touches the hand. A hypothesis
+    whose palm pose lies within same_distance (m) and same_angle (rad) of one that was
+    executed and failed is not executed (the hand would meet the object as it did there).
     """
 
     close_seconds: float = 1.0
@@ -121,6 +123,8 @@ class Execution:
     lift: float = 0.2
     hold: float = 2.0
     success_height: float = 0.15
+    same_distance: float = 0.03
+    same_angle: float = 0.35
 
 
 @dataclass

@@ -412,6 +412,43 @@ def test_unreachable_object_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("topo-drake: error: cup is outside the arm's workspace")
 
 
+def test_a_rim_seen_by_every_camera_is_one_line_without_a_views_hint(capsys):
+    """Seed 8: the cup lies on its side, its mouth towards a flank camera and its handle
+    towards the robot, where no camera looks; the one loop the three views give is the rim
+    (it does not thread the handle by the oracle), so the pick stops with one line, exit 2,
+    and suggests no more views than the scenario has."""
+    import topo_drake.cell.pick as pick_module
+    from topo_drake.cli import main
+    from topo_drake.holes import hole_curves, linking_numbers
+    from topo_drake.poses import as_pose
+
+    seen = []
+    marked = pick_module.mark_seen_through
+
+    def record(loops, views, points):
+        seen.extend(lp.vertices for lp in loops.loops)
+        return marked(loops, views, points)
+
+    pick_module.mark_seen_through = record
+    try:
+        status = main(["pick", "cup", "--seed", "8", "--views", "3"])
+    finally:
+        pick_module.mark_seen_through = marked
+    assert status == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no graspable loop: the 3 cameras see" in err[0], err
+    assert "--views" not in err[0]
+    from topo_drake.cell.grasps import load_object_mesh
+    from topo_drake.cell.scenario import load_cell_scenario
+    from topo_drake.cell.station import place_object
+
+    _, mesh = load_object_mesh("cup")
+    X_OW = as_pose(place_object(mesh, 8, load_cell_scenario().placement)).inverse().GetAsMatrix4()
+    assert seen and all(
+        linking_numbers(v @ X_OW[:3, :3].T + X_OW[:3, 3], hole_curves("cup")) == [0] for v in seen
+    )
+
+
 def test_pick_usage_errors_are_one_line(capsys):
     from topo_drake.cli import main
 

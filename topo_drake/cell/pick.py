@@ -164,9 +164,11 @@ def pick(
     rims = [lp for lp, test in zip(loops.loops, seen_through) if test["hole"] is False]
     if rims and not any(lp.graspable for lp in loops.loops):
         bar.close()
+        cameras = "the camera sees" if int(views) == 1 else f"the {int(views)} cameras see"
+        more = f"; try --views {len(sc.cameras)}" if int(views) < len(sc.cameras) else ""
         raise NoLoopsError(
-            f"no graspable loop: the camera sees {len(rims)} loop(s) of {name} but through none of "
-            f"them (the rim of a cavity, not a hole); try --views {min(3, len(sc.cameras))}"
+            f"no graspable loop: {cameras} {len(rims)} loop(s) of {name} but through none of "
+            f"them (the rim of a cavity, not a hole){more}"
         )
     t = lap("loops", t)
     bar.stage("hypotheses")

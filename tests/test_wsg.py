@@ -681,6 +681,55 @@ def test_the_straight_line_test_follows_the_fingers_of_a_gripper():
     assert approach_obstruction(mesh, start(wall), wall, barrett) is None
 
 
+def test_a_blocked_start_says_which_line_is_blocked():
+    """The rejection names the blocked line and where (distances from the boxes of
+    ``_hollow_body_and_handle``). On the body's wall, the WSG from its start along V_i2: only
+    the finger outside the loop (centred on the 6 mm wall at x = -3 mm, 13 mm out: x = -16 mm)
+    is blocked, by the side wall 30-36 mm away. The Barrett from its start along -V_i1: the
+    palm's line from M_i leaves the wall, crosses the cavity and meets the far wall, whose
+    outer face is 63 mm from M_i. The WSG from that start: all three lines, each named."""
+    from types import SimpleNamespace
+
+    from topo_drake.approaches import straight_start
+    from topo_drake.control.task_map import SegmentTarget
+    from topo_drake.planning.straight_line import approach_obstructions, fitted_target
+
+    mesh = _hollow_body_and_handle()
+    wsg, barrett = get_hand("wsg"), get_hand("barrett")
+    T, V1 = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    wall = fitted_target(SegmentTarget(np.zeros(3), T, V1, np.cross(T, V1)), mesh, wsg)
+    assert wsg.straddle_offsets(wall.pre_shape) == pytest.approx((0.013, -0.013))
+
+    def lines(start, hand):
+        return [(o.line, round(o.distance, 6)) for o in approach_obstructions(mesh, start, wall, hand)]
+
+    along_v2, along_v1 = wall.M - 0.536 * wall.V2, wall.M - 0.5 * wall.V1
+    assert lines(along_v2, wsg) == [("finger outside the loop", 0.036)]
+    assert lines(along_v1, barrett) == [("palm", 0.063)]
+    assert lines(along_v1, wsg) == [
+        ("palm", 0.063),
+        ("finger in the hole", 0.076),
+        ("finger outside the loop", 0.05),
+    ]
+
+    def reason(blocked):
+        hyp = SimpleNamespace(reason="")
+        assert straight_start(None, wall, mesh, None, 0, hyp, blocked) is None
+        return hyp.reason
+
+    assert reason(approach_obstructions(mesh, along_v2, wall, wsg)) == (
+        "the straight line of the finger outside the loop blocked 0.036 m from its place beside the bar"
+    )
+    assert reason(approach_obstructions(mesh, along_v1, wall, barrett)) == (
+        "the palm's straight line to M_i blocked 0.063 m from M_i"
+    )
+    assert reason(approach_obstructions(mesh, along_v1, wall, wsg)).split("; ") == [
+        "the palm's straight line to M_i blocked 0.063 m from M_i",
+        "the straight line of the finger in the hole blocked 0.076 m from its place beside the bar",
+        "the straight line of the finger outside the loop blocked 0.050 m from its place beside the bar",
+    ]
+
+
 def test_a_hypothesis_records_its_pre_shape_and_replays_with_it():
     """On a small torus (9 mm tube round a 39 mm hole) the WSG's target gets a fitted pre-shape
     narrower than 40 mm; the start, the recorded target and the replay (from the JSON round

@@ -5,7 +5,8 @@ Each mode is a function ``fn(system, target, surface, q0, seed, hyp, blocked)`` 
 positions q (nq,)), or None with ``hyp.reason`` set when the start is rejected, and records
 its path on the ``GraspHypothesis`` ``hyp``; ``blocked`` is the paper's straight-line test
 at the heuristic start q0, with the fingers' own lines for a gripper that straddles the bar
-(``planning.straight_line.approach_obstruction``; None: free, else the hit's distance, m).
+(``planning.straight_line.approach_obstructions``: a tuple of ``Obstruction``, one per
+blocked line; empty: free).
 
 - ``rrt``: an OMPL path of the open hand to a pre-grasp pose (``planning.rrt_approach``);
 - ``straight``: the paper's start pose, rejected when its straight line is blocked.
@@ -42,8 +43,10 @@ def rrt_start(system, target, surface, q0, seed: int, hyp, blocked):
 def straight_start(system, target, surface, q0, seed: int, hyp, blocked):
     """The paper's test: the controller starts at q0 unless the straight line is blocked or q0
     is in collision."""
-    if blocked is not None:
-        hyp.reason = f"straight line to M_i blocked {blocked:.3f} m from M_i"
+    if blocked:
+        from topo_drake.planning.straight_line import blocked_reason
+
+        hyp.reason = blocked_reason(blocked)
         return None
     sd0 = system.signed_distance(q0, 0.0)
     if len(sd0.distances) and sd0.min_distance < 0:
@@ -55,9 +58,9 @@ def straight_start(system, target, surface, q0, seed: int, hyp, blocked):
 def approach_start(system, target, surface, approach: str, q0, seed: int, hyp):
     """Where the controller starts (q (nq,)), or None with ``hyp.reason`` set (start rejected);
     the straight-line test is recorded for every approach mode."""
-    from topo_drake.planning.straight_line import approach_obstruction  # pydrake: heavy
+    from topo_drake.planning.straight_line import approach_obstructions  # pydrake: heavy
 
     x_start = system.scene.pose_u_from(q0)[0].translation()
-    blocked = approach_obstruction(surface, x_start, target, system.hand)
-    hyp.straight_line_accepted = blocked is None
+    blocked = approach_obstructions(surface, x_start, target, system.hand)
+    hyp.straight_line_accepted = not blocked
     return APPROACHES.get(approach)(system, target, surface, q0, seed, hyp, blocked)

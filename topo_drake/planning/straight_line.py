@@ -4,14 +4,16 @@ parallel gripper straddles.
 The start is rejected (``--approach straight``) when the line from the hand position to M_i
 meets the filtered Delaunay mesh beyond the bar the loop runs around
 (``straight_line_obstruction``), or, for a hand whose fingers straddle the bar, when a
-finger's own line meets it (``approach_obstruction``). The bar's thickness and the hole
-beside it (``bar_section``) centre such a hand on the bar and fit its pre-shape
-(``fitted_target``). The paper's text says "farther than 30 cm from M_i"
+finger's own line meets it (``approach_obstructions``: which lines, and where). The bar's
+thickness and the hole beside it (``bar_section``) centre such a hand on the bar and fit its
+pre-shape (``fitted_target``). The paper's text says "farther than 30 cm from M_i"
 (``OBSTRUCTION_DISTANCE``), which with the hand 50 cm away cannot produce the rejections the
 paper reports on its cups; that reading stays available as ``min_distance``.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -66,7 +68,38 @@ def straight_line_obstruction(mesh, start_point, M, min_distance: float | None =
     return float(blocked.max()) if len(blocked) else None
 
 
-def approach_obstruction(mesh, start_point, target, hand, min_distance: float | None = None):
+#: The name of the paper's line (from the hand position to M_i) in an ``Obstruction``.
+PALM_LINE = "palm"
+#: The names of a straddling finger's line by the side of the bar it passes: towards the
+#: loop's centre (+V_i1, through the hole) or away from it (-V_i1, outside the loop).
+FINGER_LINES = ("finger in the hole", "finger outside the loop")
+
+
+@dataclass(frozen=True)
+class Obstruction:
+    """A straight line of the approach that meets the object.
+
+    line: ``PALM_LINE`` (the paper's line from M_i to the hand position) or one of
+    ``FINGER_LINES``. distance: the farthest hit (m) from the line's end at the grasp target
+    (M_i for the palm's line, the finger's place beside the bar for a finger's)."""
+
+    line: str
+    distance: float
+
+    def reason(self) -> str:
+        """One phrase for a rejection reason, naming the line and where it is blocked."""
+        if self.line == PALM_LINE:
+            return f"the palm's straight line to M_i blocked {self.distance:.3f} m from M_i"
+        return f"the straight line of the {self.line} blocked {self.distance:.3f} m from its place beside the bar"
+
+
+def blocked_reason(obstructions) -> str:
+    """The rejection reason of a start whose ``obstructions`` (Obstruction, non-empty) block it:
+    each blocked line's phrase, joined by '; '."""
+    return "; ".join(o.reason() for o in obstructions)
+
+
+def approach_obstructions(mesh, start_point, target, hand, min_distance: float | None = None):
     """The straight-line test of ``hand``'s approach to ``target`` from ``start_point`` (3,) m.
 
     The paper's line from the hand position to M_i (``straight_line_obstruction``) and, for a
@@ -78,18 +111,25 @@ def approach_obstruction(mesh, start_point, target, hand, min_distance: float | 
     there along the approach axis).
 
     Returns:
-        None when every line is free, else the largest distance (m) of a hit from the start of
-        its line.
+        tuple of ``Obstruction``, one per blocked line (the palm's first, then the fingers' in
+        ``straddle_offsets`` order); empty when every line is free.
     """
     from topo_drake.planning.start import start_u
 
     start_point, M = np.asarray(start_point, float), np.asarray(target.M, float)
-    found = [straight_line_obstruction(mesh, start_point, M, min_distance)]
+    found = [(PALM_LINE, straight_line_obstruction(mesh, start_point, M, min_distance))]
     for offset in hand.straddle_offsets(start_u(hand, target)):
         shift = offset * np.asarray(target.V1, float)
-        found.append(_line_hit(mesh, M + shift, start_point + shift))
-    found = [d for d in found if d is not None]
-    return max(found) if found else None
+        line = FINGER_LINES[0 if offset > 0 else 1]
+        found.append((line, _line_hit(mesh, M + shift, start_point + shift)))
+    return tuple(Obstruction(line, d) for line, d in found if d is not None)
+
+
+def approach_obstruction(mesh, start_point, target, hand, min_distance: float | None = None):
+    """``approach_obstructions`` as one number: None when every line is free, else the largest
+    distance (m) of a hit from the start of its line."""
+    found = approach_obstructions(mesh, start_point, target, hand, min_distance)
+    return max(o.distance for o in found) if found else None
 
 
 def _line_hit(mesh, a, b):

@@ -129,8 +129,8 @@ def test_loops_are_oriented_so_the_gripper_starts_on_the_arms_side(reach):
     """A circle in the x-z plane (normal +-y): for the WSG (start axis V2 = T x V1, the
     loop's normal) the loop runs the way that puts V2 along the reach, whichever way it came;
     the Barrett starts along V1 (towards the centre, the same both ways): its loop is kept."""
-    from topo_drake.cell.grasps import orient_loops
     from topo_drake.hands import get_hand
+    from topo_drake.planning.start import orient_loops
     from topo_drake.topology.basis import Loop
     from topo_drake.topology.frames import segment_frames
     from topo_drake.topology.loops import LoopsResult

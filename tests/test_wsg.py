@@ -760,3 +760,28 @@ def test_a_hypothesis_records_its_pre_shape_and_replays_with_it():
     assert trajectory.deviation < 1e-6
     _, u_start = system.scene.pose_u_from(trajectory.q[0])
     assert u_start[0] == pytest.approx(pre[0])
+
+
+@pytest.mark.parametrize("camera_z", [0.5, -0.5])
+def test_grasp_on_a_view_starts_the_gripper_on_the_cameras_side(tmp_path, camera_z):
+    """``grasp --view`` orients each loop as the real-mug experiment does
+    (``planning.start.toward_camera``): the torus (its hole's loop in the x-y plane) seen from
+    above or from below, the WSG (which starts along the loop's normal, 50 cm out) starts every
+    grasp target on the camera's side of the ring, whichever side that is."""
+    import json
+
+    from cli_run import run_main
+
+    _sdf_root()
+    out = tmp_path / "g.json"
+    code, _, err = run_main(
+        *("grasp", "torus", "--hand", "wsg", "--scale", "0.3", "--points", "800"),
+        *("--view", f"0,0,{camera_z}", "--approach", "straight", "--segment-length", "0.1"),
+        *("--no-figures", "--workers", "1", "--out", tmp_path / "g", "--json", out),
+    )
+    assert code == 0, err
+    data = json.loads(out.read_text())
+    starts = [(h["start_pose"][:3], h["target"]["M"]) for h in data["hypotheses"] + data["rejected"]]
+    assert len(starts) >= 3
+    for x, M in starts:
+        assert (x[2] - M[2]) * np.sign(camera_z) > 0.4

@@ -1,5 +1,4 @@
-"""Hand hypotheses in the cell: the loops oriented so the hand starts on the arm's side, the
-table slab the hand pipeline avoids, the object's mesh, the pre-grasp pose and approach
+"""Hand hypotheses in the cell: the table slab the hand pipeline avoids, the object's mesh, the pre-grasp pose and approach
 pre-shape of a hypothesis, and the check of its straight final approach against what the
 camera saw."""
 
@@ -9,37 +8,10 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from topo_drake.errors import InputError, ParameterError
-from topo_drake.planning.start import start_axis
-from topo_drake.topology.frames import segment_frames
 
 #: The last metres of the straight final approach are not checked against the seen object:
 #: the hypothesis' palm pose is the auto-grasp's, in contact.
 FREE_END = 0.01
-
-
-def orient_loops(loops, hand, reach_W):
-    """``loops`` (a ``LoopsResult``) with each loop's direction chosen so that the hand's start
-    axis (``planning.start.start_axis``: V_i1, or V_i2 for a gripper) points along the arm's
-    reach ``reach_W`` (3,) on average over the segments. Reversing a loop keeps its vertices
-    and hole and flips T_i and V_i2 = T_i x V_i1 (V_i1 points to the loop centre either way),
-    so the hand starts on the other side of the loop's plane; a hand that starts along V_i1
-    is unaffected. The arm reaches an object from its own side, so a start on the far side
-    of the loop (the hand facing back towards the robot) is mostly out of reach."""
-    import dataclasses
-
-    r = np.asarray(reach_W, float) / np.linalg.norm(reach_W)
-
-    def along(vertices) -> float:
-        return float(np.mean(start_axis(segment_frames(vertices), hand) @ r))  # (s,3) axes
-
-    out = []
-    for loop in loops.loops:
-        if along(loop.vertices[::-1]) > along(loop.vertices) + 1e-9:
-            loop = dataclasses.replace(
-                loop, vertices=loop.vertices[::-1].copy(), indices=loop.indices[::-1].copy()
-            )
-        out.append(loop)
-    return dataclasses.replace(loops, loops=out)
 
 
 def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03, raise_by: float = 0.0):

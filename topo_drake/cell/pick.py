@@ -31,7 +31,6 @@ from topo_drake.cell.grasps import (
     approach_blocked,
     load_object_mesh,
     open_preshape,
-    orient_loops,
     pregrasp_pose,
     same_grasp,
     slab_mesh,
@@ -50,6 +49,7 @@ from topo_drake.errors import NoLoopsError, ParameterError, TopoDrakeError
 from topo_drake.grasp import generate_grasp_hypotheses
 from topo_drake.hands import get_hand
 from topo_drake.planning import configure_ompl_output
+from topo_drake.planning.start import orient_loops
 from topo_drake.poses import as_pose, pose_to_list
 from topo_drake.scenario import load_scenario
 from topo_drake.topology import find_loops

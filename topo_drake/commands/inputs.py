@@ -37,7 +37,9 @@ def load_input(args, hand):
 def find_input_loops(args, cloud, hand):
     """Run the topology stage on a loaded cloud with the loops options: loops narrower than
     --min-diameter, else the ``hand``'s ``min_loop_diameter``, or wider than its
-    ``max_loop_diameter`` are marked not graspable."""
+    ``max_loop_diameter`` are marked not graspable. On a one-camera view (--view) each loop
+    runs the way that starts the ``hand`` on the camera's side (``planning.start.toward_camera``,
+    as the real-mug experiment): a gripper then comes through what the camera saw."""
     from topo_drake.topology import find_loops  # loaded when the command runs (--help stays fast)
 
     if args.min_diameter is not None and not args.min_diameter >= 0:
@@ -54,6 +56,10 @@ def find_input_loops(args, cloud, hand):
         hand_min_diameter=min_diameter,
     )
     reject_wide_loops(result.loops, hand.max_loop_diameter)
+    if args.view is not None:
+        from topo_drake.planning.start import toward_camera  # loads pydrake
+
+        result = toward_camera(result, hand, cloud.points, parse_view(args.view))
     interrupts.check()
     return result
 

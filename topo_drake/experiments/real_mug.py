@@ -65,18 +65,6 @@ def partial_view(
     return cloud, pts, samples
 
 
-def toward_camera(loops, hand, points, camera):
-    """``loops`` with each loop's direction chosen so that the hand starts on the camera's side
-    (``cell.grasps.orient_loops`` with the reach from ``camera`` (3,) to the centroid of
-    ``points`` (N,3)): a hand that starts along the loop's normal (V_i2, a gripper) then comes
-    through what the camera saw, not through the unseen space behind it (the view's shadow);
-    a hand that starts along V_i1 is unaffected."""
-    from topo_drake.cell.grasps import orient_loops
-    from topo_drake.hands import get_hand
-
-    return orient_loops(loops, get_hand(hand), np.asarray(points, float).mean(axis=0) - np.asarray(camera))
-
-
 def view_collision(points, loops, camera, noise: float, config: ExperimentConfig):
     """The collision pieces of a view: V-HACD of the filtered Delaunay surface, plus the
     shadow's pieces (``config.shadow``). points (N,3), camera (3,), noise sigma: m."""
@@ -141,7 +129,9 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
     view's shadow. At real size the handle is found but its hole is narrower than the hand;
     the run with the hand-size filter off shows what the hand then does with it.
     """
+    from topo_drake.hands import get_hand
     from topo_drake.objects.library import get_mesh
+    from topo_drake.planning.start import toward_camera
 
     config = config or ExperimentConfig()
     t0 = time.perf_counter()
@@ -158,7 +148,7 @@ def real_mug(config: ExperimentConfig | None = None) -> ExperimentResult:
         label = label + (f"_{hand}" if len(hands) > 1 else "")
         camera = s * np.asarray(MUG_CAMERA)
         _, pts, samples = partial_view("ycb_mug", target, camera, s, sigma * s, config.seed)
-        loops = toward_camera(find_cloud_loops(pts, hc, min_diameter=md), hc.hand, pts, camera)
+        loops = toward_camera(find_cloud_loops(pts, hc, min_diameter=md), get_hand(hc.hand), pts, camera)
         pieces = view_collision(pts, loops, camera, sigma * s, hc) if loops.graspable_loops else None
         r = grasp_run(label, "ycb_mug", s, pts, loops, None, approach, replace(hc, verify=None), pieces)
         true_mesh = get_mesh("ycb_mug")

@@ -13,6 +13,10 @@ is set along T_i, so that the fingers move in Pi_i.
 The approach planner (``topo_drake.planning.approach``) also uses the goal region
 ``pregrasp_poses`` (the heuristic orientation turned about T_i, ``Hand.pregrasp_standoffs``
 from M_i) and other starts on the start sphere (``goal_start_poses``, ``sphere_start_poses``).
+
+Which side of a loop's plane the hand starts on follows the loop's direction: ``orient_loops``
+chooses it so that the start axis points along a reach (the arm's, or a camera's line of
+sight, ``toward_camera``).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from topo_drake.poses import quaternion_wxyz, rotate, rotation_about
+from topo_drake.topology.frames import segment_frames
 
 #: Approach directions of the goal region: V_i1 turned about T_i by these angles (rad), so the
 #: fingers stay in Pi_i and the winding sign of the heuristic orientation is kept; nearest the
@@ -57,6 +62,41 @@ def start_axis(target, hand) -> np.ndarray:
     """The approach direction (3,) of the start pose: V_i1 (the paper's), or V_i2 for a hand
     whose ``start_axis`` is "V2" (its fingers then spread along V_i1, one through the hole)."""
     return np.asarray(target.V2 if hand.start_axis == "V2" else target.V1, float)
+
+
+def orient_loops(loops, hand, reach_W):
+    """``loops`` (a ``LoopsResult``) with each loop's direction chosen so that the hand's start
+    axis (``start_axis``: V_i1, or V_i2 for a gripper) points along the reach ``reach_W`` (3,)
+    on average over the segments. Reversing a loop keeps its vertices and hole and flips T_i
+    and V_i2 = T_i x V_i1 (V_i1 points to the loop centre either way), so the hand starts on
+    the other side of the loop's plane; a hand that starts along V_i1 is unaffected. An arm
+    reaches an object from its own side, so a start on the far side of the loop (the hand
+    facing back towards the robot) is mostly out of reach."""
+    import dataclasses
+
+    r = np.asarray(reach_W, float) / np.linalg.norm(reach_W)
+
+    def along(vertices) -> float:
+        return float(np.mean(start_axis(segment_frames(vertices), hand) @ r))  # (s,3) axes
+
+    out = []
+    for loop in loops.loops:
+        if along(loop.vertices[::-1]) > along(loop.vertices) + 1e-9:
+            loop = dataclasses.replace(
+                loop, vertices=loop.vertices[::-1].copy(), indices=loop.indices[::-1].copy()
+            )
+        out.append(loop)
+    return dataclasses.replace(loops, loops=out)
+
+
+def toward_camera(loops, hand, points, camera):
+    """``loops`` of a one-camera view with each loop's direction chosen so that the hand starts
+    on the camera's side (``orient_loops`` with the reach from ``camera`` (3,) m to the centroid
+    of the view's ``points`` (N,3) m): a hand that starts along the loop's normal (V_i2, a
+    gripper) then comes through what the camera saw, not through the unseen space behind it
+    (the view's shadow); a hand that starts along V_i1 is unaffected."""
+    reach = np.asarray(points, float).mean(axis=0) - np.asarray(camera, float)
+    return orient_loops(loops, hand, reach)
 
 
 def start_rotation(target, flip: bool, hand) -> np.ndarray:

@@ -124,3 +124,17 @@ def test_partial_view_sees_the_camera_side_only():
     _, again2, _ = partial_view("ycb_mug", 1200, camera, 1.0, 0.001, seed=0)
     np.testing.assert_array_equal(again, again2)
     assert 0.0005 < np.std(again - pts) < 0.0015
+
+
+def test_grasp_view_options_give_the_experiments_cloud():
+    """``load_points(view=...)`` (``topo-drake grasp --view X,Y,Z --points S --noise N``) with
+    the samples the experiment's ``partial_view`` used gives its cloud, noise included."""
+    pytest.importorskip("open3d")
+    from topo_drake.io import load_points
+
+    camera = np.asarray(MUG_CAMERA)
+    _, pts, samples = partial_view("ycb_mug", 600, camera, 1.0, 0.001, seed=3)
+    cloud = load_points("ycb_mug", points=samples, noise=0.001, seed=3, view=camera)
+    np.testing.assert_array_equal(cloud.points, pts)
+    noise_free = load_points("ycb_mug", points=samples, noise=0.0, seed=3, view=camera)
+    assert 0.0005 < np.std(cloud.points - noise_free.points) < 0.0015

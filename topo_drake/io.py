@@ -76,7 +76,7 @@ def load_points(
         points: number of surface samples for a mesh (default 2100); for a cloud, a random
             subset of this size is kept when the cloud is larger (default: all points).
         noise: Gaussian noise sigma in metres added to the points (default 0.003 for a mesh,
-            0 for a cloud).
+            0 for a cloud); with a ``view``, to the visible points (``view_noise``).
         seed: seed of every random choice (sampling, noise, subsets).
         view: camera position (3,) in metres; keep only the points visible from it.
         scale: uniform scale factor applied first (about the origin).
@@ -114,8 +114,8 @@ def load_points(
     xyz, more = drop_nonfinite(xyz, name)
     notes += more
     if view is not None:  # what the camera sees of the surface, then the sensor's noise
-        xyz = visible_points(xyz, np.asarray(view, dtype=np.float64))
-    if sigma > 0:
+        xyz = view_noise(visible_points(xyz, np.asarray(view, dtype=np.float64)), sigma, seed)
+    elif sigma > 0:
         xyz += rng.normal(0.0, sigma, size=xyz.shape)
     if len(xyz) > DOWNSAMPLE_ABOVE and downsample:
         n_full = len(xyz)
@@ -191,6 +191,16 @@ def sample_surface(mesh, n: int, rng: np.random.Generator) -> np.ndarray:
         t = tris[face]
         out[lo : lo + m] = a[:, None] * t[:, 0] + b[:, None] * t[:, 1] + c[:, None] * t[:, 2]
     return out
+
+
+def view_noise(points: np.ndarray, sigma: float, seed: int) -> np.ndarray:
+    """The visible points (M, 3) of a one-camera view measured with Gaussian depth noise
+    ``sigma`` (m), drawn from the view's own generator (seeded ``seed`` + 1, apart from the
+    one that sampled the surface): ``load_points(view=...)`` and the real-mug experiment's
+    ``partial_view`` give the same cloud for the same samples, seed and sigma."""
+    if not sigma > 0:
+        return np.array(points, dtype=np.float64)
+    return points + np.random.default_rng(seed + 1).normal(0.0, sigma, size=points.shape)
 
 
 def visible_points(points: np.ndarray, camera: np.ndarray, radius_factor: float = 100.0) -> np.ndarray:

@@ -21,7 +21,7 @@ from topo_drake.experiments.config import QUICK, ExperimentConfig
 from topo_drake.experiments.records import ExperimentResult
 from topo_drake.experiments.runs import find_cloud_loops, grasp_run
 from topo_drake.experiments.table import verify_columns
-from topo_drake.io import load_points
+from topo_drake.io import load_points, view_noise
 
 #: The paper's numbers (Sec. IV, Fig. 10), quoted beside ours in the report.
 PAPER = {"points": 3213, "scale": 2.5, "loops": 1, "hypotheses": 13, "gli>=1.0": 9}
@@ -48,7 +48,8 @@ def partial_view(
     Samples the surface densely, keeps the points visible from ``camera`` (hidden point
     removal, ``io.load_points(view=...)``), and re-samples with a corrected count until the
     visible count is within 5 % of the target; then adds Gaussian depth noise ``noise`` (m)
-    to the visible points (a camera sees the surface, then measures it with noise).
+    to the visible points (a camera sees the surface, then measures it with noise;
+    ``io.view_noise``, as ``topo-drake grasp --view`` with ``--points`` the samples used).
 
     Returns:
         (PointCloud of the noise-free view, points (M,3) with noise, samples used).
@@ -60,9 +61,7 @@ def partial_view(
         if abs(m - target_points) <= 0.05 * target_points:
             break
         samples = int(round(samples * target_points / max(m, 1)))
-    rng = np.random.default_rng(seed + 1)
-    pts = cloud.points + rng.normal(0.0, noise, size=cloud.points.shape) if noise > 0 else cloud.points.copy()
-    return cloud, pts, samples
+    return cloud, view_noise(cloud.points, noise, seed), samples
 
 
 def view_collision(points, loops, camera, noise: float, config: ExperimentConfig):

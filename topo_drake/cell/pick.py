@@ -10,7 +10,8 @@
    approach planner and the controller.
 3. Every hypothesis, best Gauss linking first, gets inverse kinematics to its pre-grasp
    (the grasp pose moved back ``standoff`` along the approach axis, hand open with the
-   hypothesis' spread) and its grasp (``reach.solve_ik``); unreachable ones keep the reason.
+   hypothesis' pre-shape) and its grasp (``reach.reach_hypotheses``); unreachable ones keep
+   the reason.
 4. The best reachable hypotheses, in turn, are planned (OMPL from home to the pre-grasp, the
    straight final approach, the straight lift) and timed (Toppra), then executed in physics
    (``execute``) until one lifts the object or ``attempts`` have been executed. A hypothesis
@@ -30,7 +31,6 @@ from topo_drake.cell.grasps import (
     FREE_END,
     approach_blocked,
     load_object_mesh,
-    open_preshape,
     pregrasp_pose,
     same_grasp,
     slab_mesh,
@@ -38,8 +38,8 @@ from topo_drake.cell.grasps import (
 )
 from topo_drake.cell.motion import Clearance, cartesian_path, plan_joint_path, time_parametrize
 from topo_drake.cell.perception import render_views, segment_object, subsample, view_points
-from topo_drake.cell.reach import PlanningModel, solve_ik
-from topo_drake.cell.results import STAGES, Attempt, PickResult
+from topo_drake.cell.reach import PlanningModel, reach_hypotheses
+from topo_drake.cell.results import STAGES, PickResult
 from topo_drake.cell.scenario import load_cell_scenario
 from topo_drake.cell.see_through import mark_seen_through
 from topo_drake.cell.station import CellPhysics, build_station, place_object
@@ -198,32 +198,7 @@ def pick(
     bar.step()
     bar.stage("reachability")
     model = PlanningModel(sc, list(seen_pieces.pieces))
-    ranked = sorted(grasps.hypotheses, key=lambda h: -h.max_gauss_linking)
-    rng = np.random.default_rng(seed)
-    found = []
-    for r, h in enumerate(ranked):
-        a = Attempt(r, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
-        X_grasp = as_pose(h.pose)
-        u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
-        a._u_open = u_open
-        pre = solve_ik(
-            model,
-            pregrasp_pose(X_grasp, hand, sc.reach.standoff),
-            u_open,
-            sc.reach,
-            model.seeds(sc.reach.seeds, rng),
-        )
-        a.ik_pregrasp = pre.to_dict()
-        if not pre.ok:
-            a.reason = f"pre-grasp: {pre.reason}"
-        else:
-            grasp = solve_ik(model, X_grasp, u_open, sc.reach, [pre.q] + model.seeds(2, rng), grasp=True)
-            a.ik_grasp = grasp.to_dict()
-            a.reachable = grasp.ok
-            a.reason = "" if grasp.ok else f"grasp: {grasp.reason}"
-            if grasp.ok:
-                a._pre_q, a._grasp_q = pre.q, grasp.q
-        found.append(a)
+    found = reach_hypotheses(model, grasps.hypotheses, hand, sc.reach, np.random.default_rng(seed))
     t = lap("reachability", t)
     bar.step()
     if not any(a.reachable for a in found):

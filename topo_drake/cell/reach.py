@@ -277,3 +277,47 @@ def solve_ik(model: PlanningModel, X_WP, u, settings, seeds, *, grasp: bool = Fa
             return IkResult(True, q7, "", pos_err, rot_err, dmin, k + 1, time.perf_counter() - t0)
         reason = "IK solution violates its constraints"
     return IkResult(False, None, reason, seeds_tried=len(seeds), seconds=time.perf_counter() - t0)
+
+
+def reach_hypotheses(model: PlanningModel, hypotheses, hand, settings, rng) -> list:
+    """The hand hypotheses, best Gauss linking first, as ``results.Attempt`` records with
+    inverse kinematics to each one's pre-grasp (the grasp pose moved back ``settings.standoff``
+    along the approach axis, the hand open with the hypothesis' pre-shape) and, when that is
+    reachable, to its grasp, seeded from the pre-grasp solution. An unreachable hypothesis
+    keeps ``reachable`` False and the reason; a reachable one carries its joint solutions.
+
+    Args:
+        model: ``PlanningModel`` of the cell. hypotheses: ``GraspHypothesis`` list. hand: the
+            ``Hand``. settings: the cell scenario's reach settings. rng: numpy Generator for
+            the IK seeds.
+    """
+    from topo_drake.cell.grasps import open_preshape, pregrasp_pose
+    from topo_drake.cell.results import Attempt
+    from topo_drake.poses import as_pose
+
+    ranked = sorted(hypotheses, key=lambda h: -h.max_gauss_linking)
+    found = []
+    for r, h in enumerate(ranked):
+        a = Attempt(r, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
+        X_grasp = as_pose(h.pose)
+        u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
+        a._u_open = u_open
+        pre = solve_ik(
+            model,
+            pregrasp_pose(X_grasp, hand, settings.standoff),
+            u_open,
+            settings,
+            model.seeds(settings.seeds, rng),
+        )
+        a.ik_pregrasp = pre.to_dict()
+        if not pre.ok:
+            a.reason = f"pre-grasp: {pre.reason}"
+        else:
+            grasp = solve_ik(model, X_grasp, u_open, settings, [pre.q] + model.seeds(2, rng), grasp=True)
+            a.ik_grasp = grasp.to_dict()
+            a.reachable = grasp.ok
+            a.reason = "" if grasp.ok else f"grasp: {grasp.reason}"
+            if grasp.ok:
+                a._pre_q, a._grasp_q = pre.q, grasp.q
+        found.append(a)
+    return found

@@ -134,11 +134,8 @@ def approach_obstruction(mesh, start_point, target, hand, min_distance: float | 
 
 def _line_hit(mesh, a, b):
     """The farthest distance (m) from ``a`` (3,) of a hit of the segment a-b with ``mesh``, or None."""
-    direction = b - a
-    length = float(np.linalg.norm(direction))
-    direction /= length
-    hits, _, _ = mesh.ray.intersects_location(a[None], direction[None], multiple_hits=True)
-    dist = (np.asarray(hits, float).reshape(-1, 3) - a) @ direction
+    length = float(np.linalg.norm(b - a))
+    dist, _ = _first_hits(mesh, a, (b - a) / length)
     dist = dist[(dist >= 0.0) & (dist <= length)]
     return float(dist.max()) if len(dist) else None
 
@@ -212,9 +209,14 @@ def bar_centred(target, mesh, max_thickness: float = MAX_BAR_THICKNESS):
     (``bar_section``'s thickness: half of it along -V_i1). A hand whose fingers straddle the bar
     (``Hand.centre_on_bar``) is then centred on it. No bar within ``max_thickness`` (m):
     ``target`` unchanged."""
+    thickness, _ = bar_section(target, mesh, max_thickness)
+    return _centred(target, thickness)
+
+
+def _centred(target, thickness):
+    """``target`` with M_i moved half the bar's ``thickness`` (m) along -V_i1; unchanged for None."""
     from dataclasses import replace
 
-    thickness, _ = bar_section(target, mesh, max_thickness)
     if thickness is None:
         return target
     return replace(target, M=np.asarray(target.M, float) - 0.5 * thickness * np.asarray(target.V1, float))
@@ -230,9 +232,7 @@ def fitted_target(target, mesh, hand):
     if not (hand.centre_on_bar or hand.fitted_pre_shape):
         return target
     thickness, hole = bar_section(target, mesh)
-    out = target
-    if hand.centre_on_bar and thickness is not None:
-        out = replace(out, M=np.asarray(target.M, float) - 0.5 * thickness * np.asarray(target.V1, float))
+    out = _centred(target, thickness) if hand.centre_on_bar else target
     if hand.fitted_pre_shape:
         out = replace(out, pre_shape=hand.pre_shape(thickness, hole))
     return out

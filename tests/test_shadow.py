@@ -266,5 +266,52 @@ def test_real_mug_reports_each_hypothesis_penetration(ball_and_hand):
     check_against_mesh(record, box, ExperimentConfig(hand="barrett"))
     depths = [p["depth_mm"] for p in record.penetration]
     assert depths == pytest.approx([0.0, 1.0, 4.0], abs=0.9)
+    assert [1000 * h.reference_penetration for h in hyps] == pytest.approx(depths, abs=0.01)
     cols = _penetration_columns(record)
     assert cols["pen. > 2 mm"] == 1 and cols["max pen. (mm)"] == pytest.approx(4.0, abs=0.9)
+
+
+def test_a_views_pieces_are_its_surface_and_its_shadow():
+    """``view_decomposition``: the V-HACD pieces of the seen surface, plus (unless shadow is
+    off) the shadow's pieces, which hold the ball's unseen back and not the free space in
+    front of what the camera saw."""
+    import trimesh
+
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.shadow import view_decomposition
+
+    seen = ball_view()
+    surface = trimesh.convex.convex_hull(seen[seen[:, 1] < -0.02])  # a cap of the seen side
+    params = ShadowParams(depth=2 * R, patch=0.015)
+    alone = view_decomposition(seen, surface, CAMERA, None, params, shadow=False)
+    both = view_decomposition(seen, surface, CAMERA, None, params)
+    plain = convex_decomposition(surface)
+    assert len(alone.pieces) == len(plain.pieces)
+    assert len(both.pieces) == len(plain.pieces) + len(shadow_pieces(seen, CAMERA, params))
+    back, front = np.array([[0.0, 0.5 * R, 0.0]]), np.array([[0.0, -R - 0.01, 0.0]])
+    assert not inside_pieces(alone.pieces, back)[0] and inside_pieces(both.pieces, back)[0]
+    assert not inside_pieces(both.pieces, front)[0]
+
+
+def test_grasp_on_a_view_plans_with_the_shadow_and_measures_the_full_mesh(tmp_path):
+    """``grasp --view`` on a built-in object plans against the view (its surface and shadow)
+    and measures every final hand against the object's full mesh: the JSON holds each
+    hypothesis's depth, and the printed line their deepest."""
+    import json
+    import re
+
+    from cli_run import run_main
+
+    out = tmp_path / "g.json"
+    code, stdout, err = run_main(
+        *("grasp", "torus", "--hand", "wsg", "--scale", "0.3", "--points", "800"),
+        *("--view", "0,0,0.5", "--approach", "straight", "--segment-length", "0.1"),
+        *("--no-figures", "--workers", "1", "--out", tmp_path / "g", "--json", out),
+    )
+    assert code == 0, err
+    hyps = json.loads(out.read_text())["hypotheses"]
+    assert hyps and all(h["reference_penetration"] >= 0.0 for h in hyps)
+    line = re.search(r"against the full mesh of torus: deepest penetration ([0-9.]+) mm, (\d+) of (\d+)", stdout)
+    assert line, stdout
+    assert float(line[1]) == pytest.approx(1000 * max(h["reference_penetration"] for h in hyps), abs=0.06)
+    assert int(line[3]) == len(hyps)

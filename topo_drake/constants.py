@@ -17,6 +17,8 @@ GLI_THRESHOLDS = (GLI_PARTIAL, GLI_LINKED)
 CONTACT_DISTANCE = 0.001
 #: the controller returns its last iterate within this penetration of the object (stop rule)
 PENETRATION_TOLERANCE = 0.001
+#: deepest a final hand planned from a view may reach into the object's full mesh (m)
+PENETRATION_LIMIT = 0.002
 #: every hand link's linearised distance to the object is kept above this by the controllers'
 #: collision-safety filter
 SAFETY_CLEARANCE = 0.0015

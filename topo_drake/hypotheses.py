@@ -35,7 +35,10 @@ class GraspHypothesis:
     did not link and was tried again from other starts, ``topo_drake.retry``) and
     tries_gauss_linking each run's GLI with the loop (the hypothesis is the first that links,
     else the largest); gauss_linking_smoothed: the largest GLI of a curve with the smoothed
-    target loop (``topo_drake.smoothing``; NaN when its smoothing was not kept).
+    target loop (``topo_drake.smoothing``; NaN when its smoothing was not kept);
+    reference_penetration: the depth (m) of the final hand's deepest point inside the
+    object's full mesh when the grasp was planned from a view of it
+    (``topo_drake.verify.reference``; NaN otherwise).
     """
 
     loop: int
@@ -69,6 +72,7 @@ class GraspHypothesis:
     tries: int = 1
     tries_gauss_linking: list = field(default_factory=list)
     gauss_linking_smoothed: float = float("nan")
+    reference_penetration: float = float("nan")
 
     def to_dict(self) -> dict:
         return asdict(self)

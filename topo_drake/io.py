@@ -50,12 +50,14 @@ class PointCloud:
         mesh: the source surface (trimesh.Trimesh, already scaled) or None for a cloud.
         name: built-in object name or file path.
         notes: human-readable notes on what validation changed (dropped NaNs, merged points).
+        noise: the Gaussian noise sigma added to the points (m).
     """
 
     points: np.ndarray
     mesh: object | None
     name: str
     notes: list[str] = field(default_factory=list)
+    noise: float = 0.0
 
 
 def load_points(
@@ -133,7 +135,7 @@ def load_points(
             f"the object is {diagonal:.1f} m across, more than a hand grasps; if the input is in "
             f"centimetres, use --scale 0.01"
         )
-    return PointCloud(points=xyz, mesh=mesh, name=name, notes=notes + more)
+    return PointCloud(points=xyz, mesh=mesh, name=name, notes=notes + more, noise=float(sigma))
 
 
 def _require_memory(n: int, downsample: bool, what: str) -> None:

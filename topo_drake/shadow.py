@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topo_drake.collision import ConvexDecomposition
+from topo_drake.collision import ConvexDecomposition, convex_decomposition
 from topo_drake.errors import GeometryError, ParameterError
 
 
@@ -272,3 +272,23 @@ def inside_pieces(pieces: list[np.ndarray], points, tol: float = 0.0) -> np.ndar
         eq = ConvexHull(piece).equations  # (f, 4): n . x + b <= 0 inside, n unit
         out[near] |= np.all(q[near] @ eq[:, :3].T + eq[:, 3] <= tol, axis=1)
     return out
+
+
+def view_decomposition(
+    points, surface, camera, vhacd, params: ShadowParams | None = None, shadow: bool = True
+):
+    """The collision pieces of a one-camera view: V-HACD of ``surface`` (the filtered Delaunay
+    boundary of the view's complex, the paper's collision mesh for a cloud) plus, with
+    ``shadow``, the view's shadow (``shadow_pieces``).
+
+    Args:
+        points: (N,3) the seen points (m). surface: trimesh. camera: (3,) m, the frame of the
+            points. vhacd: ``VhacdParams`` of the scenario. params: ``ShadowParams`` (its
+            ``margin`` the depth noise sigma of the view).
+    Returns:
+        ConvexDecomposition.
+    """
+    pieces = convex_decomposition(surface, vhacd)
+    if not shadow:
+        return pieces
+    return with_shadow(pieces, shadow_pieces(points, camera, params))

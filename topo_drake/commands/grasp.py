@@ -52,6 +52,12 @@ def add_grasp_parser(sub, parents) -> None:
     )
     add_verify_options(p, flag=True)
     p.add_argument(
+        "--no-shadow",
+        action="store_true",
+        help="with --view: plan against the seen surface only, not also the space behind it the "
+        "camera could not see (the view's shadow)",
+    )
+    p.add_argument(
         "--scenario",
         default=None,
         metavar="FILE|NAME",
@@ -170,10 +176,13 @@ def _grasp(args, tx) -> int:
     status.say(
         f"grasping around {len(result_loops.graspable_loops)} loop(s) with {args.workers or 'all'} worker(s)"
     )
+    from_view = args.view is not None
+    verify = verify_cmd.options_from_args(args) if args.verify else None
     result = generate_grasp_hypotheses(
         cloud.points,
         result_loops,
-        mesh=cloud.mesh,
+        mesh=None if from_view else cloud.mesh,
+        decomposition=view_pieces(args, cloud, result_loops, scenario) if from_view else None,
         hand=hand.name,
         approach=args.approach,
         controller=args.controller,
@@ -182,11 +191,13 @@ def _grasp(args, tx) -> int:
         progress=not args.quiet and sys.stderr.isatty(),
         meshcat=args.meshcat,
         verbose=args.verbose > 0,
-        verify=verify_cmd.options_from_args(args) if args.verify else None,
+        verify=None if from_view else verify,
         scenario=scenario,
         tries=args.tries,
         **({"max_segment_length": args.segment_length} if args.segment_length is not None else {}),
     )
+    if from_view:
+        check_view_grasps(args, result, cloud, result_loops, scenario, verify)
     result.input_options = verify_cmd.input_options(args, result_loops, hand.name, args.scenario)
     result.top = args.top
     say(
@@ -225,6 +236,56 @@ def _grasp(args, tx) -> int:
         input("Meshcat shows the last grasp; press Enter to exit. ")
     log.info("done in %.2f s", time.perf_counter() - t0)
     return 0
+
+
+def view_pieces(args, cloud, loops_result, scenario):
+    """The collision pieces a grasp from a one-camera view (--view) plans against: the filtered
+    Delaunay surface of the seen points plus the view's shadow (``topo_drake.shadow``; not with
+    --no-shadow), the shadow starting the view's noise sigma in front of each seen point."""
+    from topo_drake.io import parse_view
+    from topo_drake.shadow import ShadowParams, view_decomposition
+
+    surface = loops_result.complex.boundary_surface()
+    params = ShadowParams(margin=cloud.noise)
+    camera = parse_view(args.view)
+    return view_decomposition(
+        cloud.points, surface, camera, scenario.object.vhacd, params, not args.no_shadow
+    )
+
+
+def check_view_grasps(args, result, cloud, loops_result, scenario, verify) -> None:
+    """After planning from a view: each final hand's deepest penetration of the object's full
+    mesh when it is known (a built-in object or a mesh file), and with ``verify`` the escape
+    search and hold tests against that mesh (else against the seen surface: the shadow is
+    where the object may be, not the object); the hypotheses ranked again."""
+    from topo_drake.constants import PENETRATION_LIMIT
+    from topo_drake.ranking import rank_hypotheses
+    from topo_drake.verify.reference import check_against_reference
+
+    hyps = result.hypotheses
+    progress = not args.quiet and sys.stderr.isatty()
+    if cloud.mesh is not None:
+        pen = check_against_reference(hyps, cloud.mesh, scenario, verify, args.workers or 1, progress)
+        depths = [p.depth for p in pen]
+        if depths:
+            over = sum(d > PENETRATION_LIMIT for d in depths)
+            say(
+                args,
+                f"against the full mesh of {cloud.name}: deepest penetration {1000 * max(depths):.1f} mm, "
+                f"{over} of {len(depths)} hypotheses deeper than {1000 * PENETRATION_LIMIT:g} mm",
+            )
+    elif verify is not None and hyps:
+        from topo_drake.collision import convex_decomposition
+        from topo_drake.verify.verifier import verify_hypotheses
+
+        surface = loops_result.complex.boundary_surface()
+        pieces = convex_decomposition(surface, scenario.object.vhacd)
+        for h, v in zip(
+            hyps, verify_hypotheses(hyps, surface, pieces, scenario, verify, args.workers or 1, progress)
+        ):
+            h.verification = v
+    if verify is not None:
+        result.hypotheses = rank_hypotheses(hyps)
 
 
 def approach_lines(result) -> list[str]:

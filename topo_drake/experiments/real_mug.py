@@ -16,7 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from topo_drake.constants import GLI_LINKED, GLI_PARTIAL
+from topo_drake.constants import GLI_LINKED, GLI_PARTIAL, PENETRATION_LIMIT
 from topo_drake.experiments.config import QUICK, ExperimentConfig
 from topo_drake.experiments.records import ExperimentResult
 from topo_drake.experiments.runs import find_cloud_loops, grasp_run
@@ -36,8 +36,6 @@ MUG_NOISE = 0.001  # m at real size, depth noise added to the visible points (sc
 #: the point belongs to (the handle is 1.5 times as deep as it is wide), at most the cloud's
 #: largest extent, and starts the depth noise sigma in front of it (``shadow.ShadowParams``).
 SHADOW_RATIO = 2.0
-#: Deepest penetration of the true mesh a hypothesis may have (m), the experiment's target.
-PENETRATION_LIMIT = 0.002
 
 
 def partial_view(
@@ -67,41 +65,31 @@ def partial_view(
 def view_collision(points, loops, camera, noise: float, config: ExperimentConfig):
     """The collision pieces of a view: V-HACD of the filtered Delaunay surface, plus the
     shadow's pieces (``config.shadow``). points (N,3), camera (3,), noise sigma: m."""
-    from topo_drake.collision import convex_decomposition
     from topo_drake.scenario import load_scenario, scenario_for
-    from topo_drake.shadow import ShadowParams, shadow_pieces, with_shadow
+    from topo_drake.shadow import ShadowParams, view_decomposition
 
     vhacd = load_scenario(scenario_for(config.hand)).object.vhacd
-    surface = convex_decomposition(loops.complex.boundary_surface(), vhacd)
-    if not config.shadow:
-        return surface
-    return with_shadow(surface, shadow_pieces(points, camera, ShadowParams(ratio=SHADOW_RATIO, margin=noise)))
+    params = ShadowParams(ratio=SHADOW_RATIO, margin=noise)
+    return view_decomposition(points, loops.complex.boundary_surface(), camera, vhacd, params, config.shadow)
 
 
 def check_against_mesh(r, true_mesh, config: ExperimentConfig) -> None:
     """Deepest penetration of each hypothesis's final hand into ``true_mesh`` (``r.penetration``)
     and, with ``config.verify``, its escape search and hold tests against that mesh."""
-    from topo_drake.penetration import hypotheses_penetration
+    from topo_drake.ranking import rank_hypotheses
+    from topo_drake.scenario import load_scenario, scenario_for
+    from topo_drake.verify.reference import check_against_reference
+    from topo_drake.verify.summary import verdicts
 
     hyps = r.result.hypotheses
-    pen = hypotheses_penetration(hyps, true_mesh, config.hand)
+    scenario = load_scenario(scenario_for(config.hand))
+    pen = check_against_reference(hyps, true_mesh, scenario, config.verify, config.workers or 1)
     r.penetration = [
         {"loop": h.loop, "segment": h.segment, "depth_mm": round(1000 * p.depth, 2), "link": p.link}
         for h, p in zip(hyps, pen)
     ]
     if config.verify is None or not hyps:
         return
-    from topo_drake.collision import convex_decomposition
-    from topo_drake.ranking import rank_hypotheses
-    from topo_drake.scenario import load_scenario, scenario_for
-    from topo_drake.verify.summary import verdicts
-    from topo_drake.verify.verifier import verify_hypotheses
-
-    scenario = scenario_for(config.hand)
-    pieces = convex_decomposition(true_mesh, load_scenario(scenario).object.vhacd)
-    found = verify_hypotheses(hyps, true_mesh, pieces, scenario, config.verify, config.workers or 1)
-    for h, v in zip(hyps, found):
-        h.verification = v
     r.result.hypotheses = rank_hypotheses(hyps)
     s = r.result.summary()
     r.verification = {

@@ -311,7 +311,9 @@ def test_grasp_on_a_view_plans_with_the_shadow_and_measures_the_full_mesh(tmp_pa
     assert code == 0, err
     hyps = json.loads(out.read_text())["hypotheses"]
     assert hyps and all(h["reference_penetration"] >= 0.0 for h in hyps)
-    line = re.search(r"against the full mesh of torus: deepest penetration ([0-9.]+) mm, (\d+) of (\d+)", stdout)
+    line = re.search(
+        r"against the full mesh of torus: deepest penetration ([0-9.]+) mm, (\d+) of (\d+)", stdout
+    )
     assert line, stdout
     assert float(line[1]) == pytest.approx(1000 * max(h["reference_penetration"] for h in hyps), abs=0.06)
     assert int(line[3]) == len(hyps)

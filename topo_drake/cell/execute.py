@@ -4,10 +4,24 @@
 controllers: ``iiwa_state`` (14,) = [q, q_dot] of the arm's timed trajectory segments
 (approach, straight final approach, lift, then holding still), and ``hand_state`` (16,) =
 [q, q_dot] of the 8 hand joints from the actuated coordinates u(t) (the pre-shape until the
-palm reaches the grasp, then a ramp to the auto-grasp configuration, then the squeeze past
-it, kept until the end). ``execute_pick`` simulates it with a Drake ``Simulator`` and judges
-the pick: the object must end at least ``success_height`` above its start and touch a hand
-link (the plant's contact results).
+palm reaches the grasp, then the close, then the squeeze, kept until the end). ``execute_pick``
+simulates it with a Drake ``Simulator`` and judges the pick: the object must end at least
+``success_height`` above its start and touch a hand link (the plant's contact results).
+
+The close is effort-limited once the command is bound to the plant (``PickCommand.bind``, as
+``execute_pick`` does). Over close_seconds the set-points ramp from the pre-shape towards
+closed: the closing coordinates to their closed limits pressed past them by the plan's
+squeeze (the joint limits clip a coordinate in radians), the others to the auto-grasp
+configuration. No closing joint's set-point leads its measured position (input port
+``hand_measured``) by more than its *close lead*, a light effort over its PD stiffness
+(``CellPhysics.close_effort`` N m, ``close_force`` N), and there the desired velocity is the
+measured one: a finger closes until it meets something, then presses with at most that effort
+while the others close on, so that the first finger to touch a free cup cannot shove it
+before the far side arrives, and a finger the plan left short of the real object still
+reaches it. During the squeeze the lead grows linearly to the actuator's effort limit over
+its stiffness, then the limit is lifted: the fingers end pressing with up to the actuator's
+effort, as an unlimited squeeze set-point does. Unbound, the set-points ramp to the
+auto-grasp configuration, then to the plan's squeeze set-point, without a limit.
 """
 
 from __future__ import annotations
@@ -16,10 +30,11 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.multibody.tree import PrismaticJoint
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from topo_drake.cell.station import build_station
+from topo_drake.cell.station import CellPhysics, build_station
 from topo_drake.hands import get_hand
 
 
@@ -67,8 +82,19 @@ def set_points(hand, u) -> np.ndarray:
     return np.where(free, q, np.clip(q, hand.joint_lower, hand.joint_upper))
 
 
+def closing_directions(hand) -> np.ndarray:
+    """(nj,) +1 / -1 where closing the hand increases / decreases a joint's position (in
+    hand.joint_names order), 0 for a joint that no closing coordinate drives (a spread)."""
+    d = np.zeros(hand.coupling.shape[0])
+    for k, sign in zip(hand.closing_u, hand.closing_signs):
+        d += sign * hand.coupling[:, k]
+    return np.sign(d)
+
+
 class PickCommand(LeafSystem):
-    """Desired arm and hand states of a ``PickPlan`` at the context's time (stateless)."""
+    """Desired arm and hand states of a ``PickPlan`` at the context's time; input port
+    ``hand_measured`` (2 nj,): the hand instance's state [q, v] (plant order), read by the
+    effort-limited close once ``bind`` is called."""
 
     def __init__(self, plan: PickPlan, hand, hand_permutation):
         super().__init__()
@@ -77,8 +103,49 @@ class PickCommand(LeafSystem):
         self.starts = plan.times()
         t_close = self.starts[plan.close_after] + plan.segments[plan.close_after].end_time()
         self.t_close = t_close
+        nj = len(self.perm)
+        # the closing coordinates at their closed limits, pressed past them by the plan's squeeze
+        closed = np.asarray(plan.u_grasp, float).copy()
+        for k in hand.closing_u:
+            closed[k] = hand.closed_limit(k)
+        self.u_closed = closed + (np.asarray(plan.u_squeeze) - plan.u_grasp)
+        self.direction = closing_directions(hand)[self.perm]  # (nj,) actuator order
+        self.measured_index = self.close_lead = self.full_lead = None
+        self.measured_port = self.DeclareVectorInputPort("hand_measured", 2 * nj)
         self.DeclareVectorOutputPort("iiwa_state", BasicVector(14), self._arm)
-        self.DeclareVectorOutputPort("hand_state", BasicVector(2 * len(self.perm)), self._hand)
+        self.DeclareVectorOutputPort("hand_state", BasicVector(2 * nj), self._hand)
+
+    def bind(self, plant, hand_instance, close_effort: float, close_force: float) -> None:
+        """Limit the close on ``plant``: for each hand actuator (plant order), the index of its
+        joint in the instance's state [q, v] (2 nj,), its close lead (close_effort N m, or
+        close_force N for a prismatic joint, over its PD stiffness: rad or m) and its full lead
+        (its effort limit over the stiffness)."""
+        acts = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(hand_instance)]
+        q_global = plant.GetPositionsFromArray(hand_instance, np.arange(plant.num_positions(), dtype=float))
+        v_global = plant.GetVelocitiesFromArray(hand_instance, np.arange(plant.num_velocities(), dtype=float))
+        iq = [int(np.flatnonzero(q_global == a.joint().position_start())[0]) for a in acts]
+        iv = [int(np.flatnonzero(v_global == a.joint().velocity_start())[0]) for a in acts]
+        self.measured_index = (np.array(iq), len(q_global) + np.array(iv))
+        kp = np.array([a.get_controller_gains().p for a in acts])
+        light = np.array(
+            [close_force if isinstance(a.joint(), PrismaticJoint) else close_effort for a in acts]
+        )
+        self.close_lead = light / kp
+        self.full_lead = np.array([a.effort_limit() for a in acts]) / kp
+
+    def lead_at(self, t: float) -> np.ndarray | None:
+        """(nj,) largest lead of a closing joint's set-point over its measured position at time
+        t (rad or m), inf where unlimited; None when unbound."""
+        if self.close_lead is None:
+            return None
+        p = self.plan
+        t2 = self.t_close + p.close_seconds
+        if t <= t2:
+            return self.close_lead.copy()
+        a = (t - t2) / p.squeeze_seconds
+        if a >= 1.0:
+            return np.full(len(self.perm), np.inf)
+        return self.close_lead + a * np.maximum(self.full_lead - self.close_lead, 0.0)
 
     def _arm(self, context, output):
         t = context.get_time()
@@ -91,7 +158,9 @@ class PickCommand(LeafSystem):
         output.SetFromVector(np.concatenate([q, v]))
 
     def u_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(u, u_dot) of the hand at time t."""
+        """(u, u_dot) of the hand at time t, before the lead limit: bound, a ramp from the
+        pre-shape to ``u_closed`` over close_seconds; unbound, a ramp to the auto-grasp
+        configuration, then one to the squeeze set-point over squeeze_seconds."""
         p = self.plan
         target = p.u_squeeze
         t1 = self.t_close
@@ -99,6 +168,12 @@ class PickCommand(LeafSystem):
         t3 = t2 + p.squeeze_seconds
         if t <= t1:
             return p.u_open.copy(), np.zeros(self.hand.nu)
+        if self.close_lead is not None:
+            closed = self.u_closed
+            if t <= t2:
+                a = (t - t1) / p.close_seconds
+                return p.u_open + a * (closed - p.u_open), (closed - p.u_open) / p.close_seconds
+            return closed, np.zeros(self.hand.nu)
         if t <= t2:
             a = (t - t1) / p.close_seconds
             return p.u_open + a * (p.u_grasp - p.u_open), (p.u_grasp - p.u_open) / p.close_seconds
@@ -108,9 +183,19 @@ class PickCommand(LeafSystem):
         return target, np.zeros(self.hand.nu)
 
     def _hand(self, context, output):
-        u, du = self.u_at(context.get_time())
+        t = context.get_time()
+        u, du = self.u_at(t)
         q = set_points(self.hand, u)[self.perm]
         v = (self.hand.coupling @ du)[self.perm]
+        lead = self.lead_at(t)
+        if lead is not None:
+            x = self.measured_port.Eval(context)
+            iq, iv = self.measured_index
+            q_now, v_now = x[iq], x[iv]
+            limit = q_now + self.direction * lead  # the furthest set-point towards closed
+            held = self.direction * (q - limit) > 0
+            q = np.where(held, limit, q)
+            v = np.where(held, v_now, v)
         output.SetFromVector(np.concatenate([q, v]))
 
 
@@ -170,6 +255,9 @@ def execute_pick(
     command = PickCommand(plan, hand, perm)
     station = build_station(scenario, object_mesh, pieces, X_WO, physics, meshcat=meshcat, command=command)
     plant = station.plant
+    physics = physics or CellPhysics()
+    if physics.close_effort is not None:
+        command.bind(plant, station.instances["hand"], physics.close_effort, physics.close_force)
     simulator = Simulator(station.diagram)
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)

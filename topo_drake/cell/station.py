@@ -65,6 +65,14 @@ SQUEEZE = 0.3
 #: limit (80 N for the WSG 50), whatever the width it closed on.
 SQUEEZE_LENGTH = 0.05
 
+#: Light closing effort (N m) of a revolute finger joint during the close (``execute``): a
+#: finger that meets the object presses with at most this much until the squeeze. 0.05 N m
+#: at 2.5 cm or more from the joint is 2 N or less, under the 2.1 N of table friction that holds
+#: the 0.42 kg cup (friction 0.5), so the first finger to touch does not shove it.
+CLOSE_EFFORT = 0.05
+#: The same for a prismatic finger joint (N).
+CLOSE_FORCE = 1.0
+
 
 @dataclass
 class CellPhysics:
@@ -80,7 +88,10 @@ class CellPhysics:
     of the object's collision geometry in physics (fewer than the hand pipeline's 64: contact
     cost grows with them, and 32 keep the holes open). The robot's own weight is compensated
     (gravity off for the iiwa and hand instances: an ideal gravity feed-forward); the object's
-    weight is not.
+    weight is not. close_effort (N m) and close_force (N): the light effort of a revolute and
+    of a prismatic finger joint while the hand closes (``execute``: each finger closes until it
+    meets something, then waits for the squeeze); close_effort None: the unlimited close
+    (set-points ramped to the auto-grasp configuration, then squeezed).
     """
 
     contact: VerifySettings = field(
@@ -93,6 +104,8 @@ class CellPhysics:
     )
     iiwa_kd: list[float] = field(default_factory=lambda: [120.0, 120.0, 80.0, 80.0, 30.0, 20.0, 12.0])
     object_hulls: int = 32
+    close_effort: float | None = CLOSE_EFFORT
+    close_force: float = CLOSE_FORCE
 
     def to_dict(self) -> dict:
         return {
@@ -100,6 +113,8 @@ class CellPhysics:
             "iiwa_kp": list(self.iiwa_kp),
             "iiwa_kd": list(self.iiwa_kd),
             "object_hulls": self.object_hulls,
+            "close_effort": self.close_effort,
+            "close_force": self.close_force,
         }
 
 
@@ -311,6 +326,10 @@ def build_station(
         builder.Connect(
             command.GetOutputPort("hand_state"), plant.get_desired_state_input_port(instances["hand"])
         )
+        if command.HasInputPort("hand_measured"):
+            builder.Connect(
+                plant.get_state_output_port(instances["hand"]), command.GetInputPort("hand_measured")
+            )
     diagram = builder.Build()
     return Station(
         diagram, plant, scene_graph, {**instances, "object": body.model_instance()}, body, cams, vis, command

@@ -124,6 +124,101 @@ def test_gripper_set_points_stay_past_the_stop_and_the_barrett_is_clipped():
     np.testing.assert_allclose(set_points(barrett, over), barrett.joint_positions(barrett.u_upper))
 
 
+def _close_on_a_free_cylinder(scenario, close_effort):
+    """The Barrett, palm down 10 cm above a free solid cylinder (3.5 cm radius, 12 cm tall,
+    0.46 kg) standing on the table 2 cm off the palm's centre towards the thumb, closes with
+    the pick's command (the arm held at its IK solution). Returns the command and, every 10 ms
+    from the close on: the time (s), the cylinder's horizontal displacement (m), the closing
+    joints' actuation (N m, the plant's net actuation) and whether each finger touches it."""
+    import dataclasses
+
+    import trimesh
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+    from pydrake.solvers import Solve
+    from pydrake.systems.analysis import Simulator
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from topo_drake.cell.execute import PickCommand, PickPlan, hand_permutation
+    from topo_drake.cell.station import CellPhysics, build_station
+    from topo_drake.hands import get_hand
+
+    hand = get_hand("barrett")
+    mesh = trimesh.creation.cylinder(radius=0.035, height=0.12)
+    mesh.apply_translation([0, 0, 0.06])
+    pieces = [np.asarray(mesh.convex_hull.vertices)]
+    X_WO = RigidTransform([0.6, -0.02, 0.0005])  # the palm's y axis is the world's -y below
+    physics = dataclasses.replace(CellPhysics(), close_effort=close_effort)
+    plant = build_station(scenario, mesh, pieces, X_WO, physics).plant
+    ik = InverseKinematics(plant)
+    palm = plant.GetFrameByName("palm")
+    target = np.array([0.6, 0.0, 0.22])
+    ik.AddPositionConstraint(palm, np.zeros(3), plant.world_frame(), target - 1e-4, target + 1e-4)
+    down = RotationMatrix.MakeXRotation(np.pi)
+    ik.AddOrientationConstraint(palm, RotationMatrix(), plant.world_frame(), down, 1e-3)
+    robot = plant.GetModelInstanceByName(scenario.robot)
+    iq = plant.GetPositionsFromArray(robot, np.arange(plant.num_positions(), dtype=float)).astype(int)
+    q0 = plant.GetPositions(plant.CreateDefaultContext())
+    q0[iq] = [0, 0.6, 0, -1.4, 0, 1.1, 0]
+    result = Solve(ik.prog(), q0)
+    assert result.is_success()
+    q_arm = result.GetSolution(ik.q())[iq]
+    hold = PiecewisePolynomial.ZeroOrderHold([0.0, 0.5], np.stack([q_arm, q_arm], 1))
+    u_open, u_grasp = np.zeros(4), np.array([0.0, 1.0, 1.0, 1.0])
+    u_squeeze = hand.squeezed(u_grasp, physics.contact.squeeze, physics.contact.squeeze_length, clip=False)
+    plan = PickPlan([hold, hold], u_open, u_grasp, u_squeeze, 0, 1.0, 0.5, 0.5)
+    command = PickCommand(plan, hand, hand_permutation(plant, plant.GetModelInstanceByName("hand"), hand))
+    station = build_station(scenario, mesh, pieces, X_WO, physics, command=command)
+    plant, hand_instance = station.plant, station.instances["hand"]
+    if close_effort is not None:
+        command.bind(plant, hand_instance, physics.close_effort, physics.close_force)
+    simulator = Simulator(station.diagram)
+    context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    plant.SetPositions(context, station.instances["robot"], q_arm)
+    p0 = plant.EvalBodyPoseInWorld(context, station.object_body).translation()
+    closing = command.direction != 0
+    fingers = {
+        "f1": ("f1_proximal", "f1_distal"),
+        "f2": ("f2_proximal", "f2_distal"),
+        "f3": ("f3_proximal", "f3_distal"),
+    }
+    bodies = {int(plant.GetBodyByName(b, hand_instance).index()): f for f, bs in fingers.items() for b in bs}
+    samples = []
+    for t in np.arange(command.t_close, command.starts[-1], 0.01):
+        simulator.AdvanceTo(t)
+        p = plant.EvalBodyPoseInWorld(context, station.object_body).translation()
+        tau = plant.get_net_actuation_output_port(hand_instance).Eval(context)[closing]
+        results = plant.get_contact_results_output_port().Eval(context)
+        touching = set()
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            pair = {int(info.bodyA_index()), int(info.bodyB_index())}
+            if int(station.object_body.index()) in pair:
+                touching |= {bodies[b] for b in pair if b in bodies}
+        samples.append((t, float(np.linalg.norm((p - p0)[:2])), tau, touching))
+    return command, samples
+
+
+def test_the_effort_limited_close_does_not_shove_a_free_cylinder(scenario):
+    """The thumb meets the cylinder first. Closed to the auto-grasp configuration and then
+    squeezed without a limit, it shoves the cylinder more than 1.5 cm before the fingers
+    arrive. With the effort-limited close, every closing joint's actuation stays within 2.5x
+    the close effort until the squeeze (2x: a stalled finger's implicit PD over one step), the
+    cylinder moves under 2 mm in the close while all three fingers reach it, and after the
+    squeeze the fingers still press with the actuator's effort limit (5 N m proximal)."""
+    from topo_drake.cell.station import CLOSE_EFFORT
+
+    command, free = _close_on_a_free_cylinder(scenario, None)
+    assert max(d for _, d, _, _ in free) > 0.015
+    command, limited = _close_on_a_free_cylinder(scenario, CLOSE_EFFORT)
+    t_squeeze = command.t_close + command.plan.close_seconds
+    close = [s for s in limited if s[0] <= t_squeeze]
+    assert max(np.abs(tau).max() for _, _, tau, _ in close) <= 2.5 * CLOSE_EFFORT
+    assert close[-1][1] < 0.002 and close[-1][3] == {"f1", "f2", "f3"}
+    t, _, tau, touching = limited[-1]
+    assert touching == {"f1", "f2", "f3"} and np.abs(tau).max() == pytest.approx(5.0, rel=0.01)
+
+
 @pytest.mark.parametrize("reach", [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
 def test_loops_are_oriented_so_the_gripper_starts_on_the_arms_side(reach):
     """A circle in the x-z plane (normal +-y): for the WSG (start axis V2 = T x V1, the

@@ -12,15 +12,15 @@ The close is effort-limited once the command is bound to the plant (``PickComman
 ``execute_pick`` does). Over close_seconds the set-points ramp from the pre-shape towards
 closed: the closing coordinates to their closed limits pressed past them by the plan's
 squeeze (the joint limits clip a coordinate in radians), the others to the auto-grasp
-configuration. No closing joint's set-point leads its measured position (input port
-``hand_measured``) by more than its *close lead*, a light effort over its PD stiffness
-(``CellPhysics.close_effort`` N m, ``close_force`` N), and there the desired velocity is the
-measured one: a finger closes until it meets something, then presses with at most that effort
-while the others close on, so that the first finger to touch a free cup cannot shove it
-before the far side arrives, and a finger the plan left short of the real object still
-reaches it. During the squeeze the lead grows linearly to the actuator's effort limit over
-its stiffness, then the limit is lifted: the fingers end pressing with up to the actuator's
-effort, as an unlimited squeeze set-point does. Unbound, the set-points ramp to the
+configuration. No closing joint's PD effort towards closed, kp (q* - q) + kd (v* - v) from
+its set-point (q*, v*) and its measured state (input port ``hand_measured``), exceeds a light
+*close effort* (``CellPhysics.close_effort`` N m, ``close_force`` N): where the ramp asks
+for more, its set-point moves back until the effort is that. A finger closes until it meets
+something, then presses with at most that effort while the others close on: the first finger
+to touch a free cup cannot shove it before the far side arrives, and a finger that the plan
+left short of the real object still reaches it. During the squeeze the limit grows linearly
+to the actuator's effort limit, then is lifted: the fingers end pressing with up to the
+actuator's effort, as an unlimited squeeze set-point does. Unbound, the set-points ramp to the
 auto-grasp configuration, then to the plan's squeeze set-point, without a limit.
 """
 
@@ -110,42 +110,39 @@ class PickCommand(LeafSystem):
             closed[k] = hand.closed_limit(k)
         self.u_closed = closed + (np.asarray(plan.u_squeeze) - plan.u_grasp)
         self.direction = closing_directions(hand)[self.perm]  # (nj,) actuator order
-        self.measured_index = self.close_lead = self.full_lead = None
+        self.measured_index = self.close_effort = None
         self.measured_port = self.DeclareVectorInputPort("hand_measured", 2 * nj)
         self.DeclareVectorOutputPort("iiwa_state", BasicVector(14), self._arm)
         self.DeclareVectorOutputPort("hand_state", BasicVector(2 * nj), self._hand)
 
     def bind(self, plant, hand_instance, close_effort: float, close_force: float) -> None:
         """Limit the close on ``plant``: for each hand actuator (plant order), the index of its
-        joint in the instance's state [q, v] (2 nj,), its close lead (close_effort N m, or
-        close_force N for a prismatic joint, over its PD stiffness: rad or m) and its full lead
-        (its effort limit over the stiffness)."""
+        joint in the instance's state [q, v] (2 nj,), its PD gains, its close effort
+        (close_effort N m, or close_force N for a prismatic joint) and its effort limit."""
         acts = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(hand_instance)]
         q_global = plant.GetPositionsFromArray(hand_instance, np.arange(plant.num_positions(), dtype=float))
         v_global = plant.GetVelocitiesFromArray(hand_instance, np.arange(plant.num_velocities(), dtype=float))
         iq = [int(np.flatnonzero(q_global == a.joint().position_start())[0]) for a in acts]
         iv = [int(np.flatnonzero(v_global == a.joint().velocity_start())[0]) for a in acts]
         self.measured_index = (np.array(iq), len(q_global) + np.array(iv))
-        kp = np.array([a.get_controller_gains().p for a in acts])
-        light = np.array(
+        self.kp = np.array([a.get_controller_gains().p for a in acts])
+        self.kd = np.array([a.get_controller_gains().d for a in acts])
+        self.close_effort = np.array(
             [close_force if isinstance(a.joint(), PrismaticJoint) else close_effort for a in acts]
         )
-        self.close_lead = light / kp
-        self.full_lead = np.array([a.effort_limit() for a in acts]) / kp
+        self.full_effort = np.array([a.effort_limit() for a in acts])
 
-    def lead_at(self, t: float) -> np.ndarray | None:
-        """(nj,) largest lead of a closing joint's set-point over its measured position at time
-        t (rad or m), inf where unlimited; None when unbound."""
-        if self.close_lead is None:
+    def effort_at(self, t: float) -> np.ndarray | None:
+        """(nj,) largest PD effort (N m or N) of a closing joint towards closed at time t: the
+        close effort until the squeeze, then a linear ramp to the effort limit, inf after the
+        squeeze; None when unbound."""
+        if self.close_effort is None:
             return None
         p = self.plan
-        t2 = self.t_close + p.close_seconds
-        if t <= t2:
-            return self.close_lead.copy()
-        a = (t - t2) / p.squeeze_seconds
+        a = (t - self.t_close - p.close_seconds) / p.squeeze_seconds
         if a >= 1.0:
             return np.full(len(self.perm), np.inf)
-        return self.close_lead + a * np.maximum(self.full_lead - self.close_lead, 0.0)
+        return self.close_effort + max(a, 0.0) * np.maximum(self.full_effort - self.close_effort, 0.0)
 
     def _arm(self, context, output):
         t = context.get_time()
@@ -158,7 +155,7 @@ class PickCommand(LeafSystem):
         output.SetFromVector(np.concatenate([q, v]))
 
     def u_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(u, u_dot) of the hand at time t, before the lead limit: bound, a ramp from the
+        """(u, u_dot) of the hand at time t, before the effort limit: bound, a ramp from the
         pre-shape to ``u_closed`` over close_seconds; unbound, a ramp to the auto-grasp
         configuration, then one to the squeeze set-point over squeeze_seconds."""
         p = self.plan
@@ -168,7 +165,7 @@ class PickCommand(LeafSystem):
         t3 = t2 + p.squeeze_seconds
         if t <= t1:
             return p.u_open.copy(), np.zeros(self.hand.nu)
-        if self.close_lead is not None:
+        if self.close_effort is not None:
             closed = self.u_closed
             if t <= t2:
                 a = (t - t1) / p.close_seconds
@@ -187,15 +184,16 @@ class PickCommand(LeafSystem):
         u, du = self.u_at(t)
         q = set_points(self.hand, u)[self.perm]
         v = (self.hand.coupling @ du)[self.perm]
-        lead = self.lead_at(t)
-        if lead is not None:
+        limit = self.effort_at(t)
+        if limit is not None:
             x = self.measured_port.Eval(context)
             iq, iv = self.measured_index
             q_now, v_now = x[iq], x[iv]
-            limit = q_now + self.direction * lead  # the furthest set-point towards closed
-            held = self.direction * (q - limit) > 0
-            q = np.where(held, limit, q)
-            v = np.where(held, v_now, v)
+            effort = self.kp * (q - q_now) + self.kd * (v - v_now)  # the PD effort the set-point asks
+            held = self.direction * effort > limit
+            # there the set-point moves back until the PD effort towards closed is the limit
+            q_held = q_now + (self.direction * np.where(held, limit, 0.0) - self.kd * (v - v_now)) / self.kp
+            q = np.where(held, q_held, q)
         output.SetFromVector(np.concatenate([q, v]))
 
 

@@ -111,8 +111,10 @@ class Timing:
 class Execution:
     """Closing, lifting and judging the pick in physics (``topo_drake.cell.execute``).
 
-    close_seconds: the fingers move from the pre-shape to the auto-grasp configuration in
-    this time, then squeeze for squeeze_seconds; lift (m) straight up; hold (s); success when
+    close_seconds: the set-points ramp from the pre-shape to closed in this time, each finger
+    pressing with the light close effort once it meets something (``CellPhysics.close_effort``;
+    without it, to the auto-grasp configuration); then the squeeze, whose effort grows to the
+    actuator's limit over squeeze_seconds; lift (m) straight up; hold (s); success when
     the object ends success_height (m) above its start and touches the hand. A hypothesis
     whose palm pose lies within same_distance (m) and same_angle (rad) of one that was
     executed and failed is not executed (the hand would meet the object as it did there).

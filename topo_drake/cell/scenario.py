@@ -113,14 +113,16 @@ class Execution:
 
     close_seconds: the set-points ramp from the pre-shape to closed in this time, each finger
     pressing with the light close effort once it meets something (``CellPhysics.close_effort``;
-    without it, to the auto-grasp configuration); then the squeeze, whose effort grows to the
-    actuator's limit over squeeze_seconds; lift (m) straight up; hold (s); success when
+    without it, to the auto-grasp configuration); 2.5 s keeps the Barrett's fingers within
+    their joints' velocity limits (1 rad/s over the proximal joint's 2.44 rad, 0.35 rad/s
+    over the distal's 0.81 rad); then the squeeze, whose effort grows to the actuator's limit
+    over squeeze_seconds; lift (m) straight up; hold (s); success when
     the object ends success_height (m) above its start and touches the hand. A hypothesis
     whose palm pose lies within same_distance (m) and same_angle (rad) of one that was
     executed and failed is not executed (the hand would meet the object as it did there).
     """
 
-    close_seconds: float = 1.0
+    close_seconds: float = 2.5
     squeeze_seconds: float = 0.5
     lift: float = 0.2
     hold: float = 2.0

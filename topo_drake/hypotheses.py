@@ -38,7 +38,7 @@ class GraspHypothesis:
     target loop (``topo_drake.smoothing``; NaN when its smoothing was not kept);
     reference_penetration: the depth (m) of the final hand's deepest point inside the
     object's full mesh when the grasp was planned from a view of it
-    (``topo_drake.verify.reference``; NaN otherwise).
+    (``topo_drake.verify.reference``; None otherwise).
     """
 
     loop: int
@@ -72,7 +72,7 @@ class GraspHypothesis:
     tries: int = 1
     tries_gauss_linking: list = field(default_factory=list)
     gauss_linking_smoothed: float = float("nan")
-    reference_penetration: float = float("nan")
+    reference_penetration: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)

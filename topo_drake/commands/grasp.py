@@ -274,16 +274,11 @@ def check_view_grasps(args, result, cloud, loops_result, scenario, verify) -> No
                 f"against the full mesh of {cloud.name}: deepest penetration {1000 * max(depths):.1f} mm, "
                 f"{over} of {len(depths)} hypotheses deeper than {1000 * PENETRATION_LIMIT:g} mm",
             )
-    elif verify is not None and hyps:
-        from topo_drake.collision import convex_decomposition
-        from topo_drake.verify.verifier import verify_hypotheses
-
+    elif verify is not None:
         surface = loops_result.complex.boundary_surface()
-        pieces = convex_decomposition(surface, scenario.object.vhacd)
-        for h, v in zip(
-            hyps, verify_hypotheses(hyps, surface, pieces, scenario, verify, args.workers or 1, progress)
-        ):
-            h.verification = v
+        check_against_reference(
+            hyps, surface, scenario, verify, args.workers or 1, progress, penetration=False
+        )
     if verify is not None:
         result.hypotheses = rank_hypotheses(hyps)
 

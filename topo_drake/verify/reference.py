@@ -12,11 +12,18 @@ from __future__ import annotations
 
 
 def check_against_reference(
-    hypotheses, reference_mesh, scenario, options=None, workers: int = 1, progress: bool = False
+    hypotheses,
+    reference_mesh,
+    scenario,
+    options=None,
+    workers: int = 1,
+    progress: bool = False,
+    penetration: bool = True,
 ) -> list:
     """Measure every hypothesis against ``reference_mesh`` (trimesh, the grasps' world frame).
 
-    Sets each hypothesis's ``reference_penetration`` (m) and, with ``options``
+    Sets each hypothesis's ``reference_penetration`` (m; not with ``penetration`` False, for
+    an open surface such as a view's) and, with ``options``
     (``VerifyOptions``), its ``verification`` against the mesh's convex pieces (V-HACD with the
     scenario's parameters) over ``workers`` processes.
 
@@ -24,11 +31,12 @@ def check_against_reference(
         hypotheses: list of ``GraspHypothesis`` (accepted, with pose and u).
         scenario: the ``Scenario`` the grasps were made with (its hand, V-HACD, physics).
     Returns:
-        the ``penetration.Penetration`` of each hypothesis, in order.
+        the ``penetration.Penetration`` of each hypothesis, in order (empty without
+        ``penetration``).
     """
     from topo_drake.penetration import hypotheses_penetration
 
-    pen = hypotheses_penetration(hypotheses, reference_mesh, scenario.hand)
+    pen = hypotheses_penetration(hypotheses, reference_mesh, scenario.hand) if penetration else []
     for h, p in zip(hypotheses, pen):
         h.reference_penetration = float(p.depth)
     if options is not None and hypotheses:

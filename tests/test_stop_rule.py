@@ -31,9 +31,10 @@ def _run(rule, records, distance=0.005):
     return None, monitor
 
 
-def test_the_default_is_the_papers_rule():
-    assert StopRule().kind == STOP_RULES[0] == "paper" and "converged" in STOP_RULES
-    with pytest.raises(ParameterError, match="stop_rule kind must be one of paper, converged"):
+def test_the_default_is_the_converged_rule():
+    assert StopRule().kind == STOP_RULES[0] == "converged" and "paper" in STOP_RULES
+    assert StopRule().settle_window == 100
+    with pytest.raises(ParameterError, match="stop_rule kind must be one of converged, paper"):
         StopRule(kind="soon").check()
     with pytest.raises(ParameterError, match="stop_rule settle_window must be a positive"):
         StopRule(settle_window=0).check()
@@ -95,11 +96,11 @@ def test_converged_rule_does_not_stop_while_a_signal_changes(still_changing):
     k = np.arange(601)
     w, d, c = np.full(601, 0.9), np.full(601, 0.01), np.full(601, 0.5)
     if still_changing == "windings":
-        w = 0.3 + 0.001 * k  # 0.015 turns per 15 iterations (half the window): the tolerance is 0.005
+        w = 0.3 + 0.001 * k  # 0.05 turns per 50 iterations (half the window): the tolerance is 0.005
     elif still_changing == "plane distance":
-        d = 0.13 - 2e-4 * k  # 3 mm per 15 iterations: the tolerance is 1 mm
+        d = 0.13 - 2e-4 * k  # 10 mm per 50 iterations: the tolerance is 1 mm
     else:
-        c = 0.1 * k + 0.3 * (-1.0) ** k  # chatter on a trend of 1.5 per 15 iterations: tolerance 0.5
+        c = 0.1 * k + 0.3 * (-1.0) ** k  # chatter on a trend of 5 per 50 iterations: tolerance 0.5
     stopped, monitor = _run(rule, [_gamma(*x) for x in zip(w, d, c, strict=True)])
     if still_changing == "windings":
         # the cap itself is the simulator's end time (GraspDiagram.run): the monitor never stops

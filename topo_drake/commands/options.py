@@ -133,9 +133,9 @@ def add_grasp_arguments(p: argparse.ArgumentParser) -> None:
         "--stop-rule",
         choices=STOP_RULES,
         default=None,
-        help="when the controller stops: paper (the windings gained under 0.01 turns in 200 "
-        "iterations) or converged (windings, plane distance and collision term settled: about half "
-        "the time, fewer linked grasps on the chair); default: the scenario's, paper",
+        help="when the controller stops: converged (windings, plane distance and collision term "
+        "settled over 100 iterations) or paper (the windings gained under 0.01 turns in 200 "
+        "iterations); default: the scenario's, converged",
     )
     g.add_argument(
         "--segment-length",

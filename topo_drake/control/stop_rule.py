@@ -7,13 +7,20 @@ many simulator steps (for example a visualizer's publish events) lie between the
 
 Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
 
-- ``paper`` (paper Sec. IV): the windings gained less than ``min_gain`` (max over the curves)
-  over the last ``window`` = 200 iterations, so a run takes at least 200 iterations;
-- ``converged`` (``--stop-rule converged``): the grasp has settled: between the two halves of the last ``settle_window``
-  iterations, the mean of every winding number, of the plane distance d and of the
-  collision term c moved by less than ``winding_tolerance`` (turns), ``plane_tolerance`` (m)
-  and ``collision_tolerance`` (a contact's chatter averages out, a drift does not); or the
-  paper's criterion holds, so that no run takes longer than under the paper's rule.
+- ``converged`` (the default): the grasp has settled: between the two halves of the last
+  ``settle_window`` = 100 iterations, the mean of every winding number, of the plane distance
+  d and of the collision term c moved by less than ``winding_tolerance`` (turns),
+  ``plane_tolerance`` (m) and ``collision_tolerance`` (a contact's chatter averages out, a
+  drift does not); or the paper's criterion holds, so that no run takes longer than under the
+  paper's rule;
+- ``paper`` (paper Sec. IV, ``--stop-rule paper``): the windings gained less than
+  ``min_gain`` (max over the curves) over the last ``window`` = 200 iterations, so a run takes
+  at least 200 iterations.
+
+With 100 iterations the converged rule links as often as the paper's (``benchmarks/grasp.py
+--rules``, seed 0, GLI >= 1.0 in 208 of 396 hypotheses over the five objects against 211;
+a 30-iteration window stops a slowly winding run early and links 199) in 0.7-0.9x the
+control iterations.
 
 Both also stop after ``stuck_iterations`` consecutive unusable controller steps and at
 ``max_iterations``.
@@ -22,11 +29,6 @@ A run that another start will follow when it does not link (``topo_drake.retry``
 hand over early (``Handover``): its windings gained less than ``min_gain`` over the last
 ``Handover.window`` iterations while the largest stays below ``Handover.winding`` turns (the
 fingers stalled on the bar well short of a turn, a local minimum of the task error).
-
-The paper's rule is the default: the converged rule halves the CPU time per hypothesis and
-links more often on the cup, double torus and toy, but less often on the chair (GLI >= 1.0
-in 19 % of 264 hypotheses against 25 %) and by one hypothesis less on the scissors
-(``benchmarks/grasp.py``), and a default must not trade quality for speed.
 """
 
 from collections import deque
@@ -38,7 +40,7 @@ from topo_drake.constants import PENETRATION_TOLERANCE
 from topo_drake.errors import ParameterError
 
 #: The stop rules by name; the first is the default.
-STOP_RULES = ("paper", "converged")
+STOP_RULES = ("converged", "paper")
 
 
 @dataclass
@@ -61,7 +63,7 @@ class StopRule:
     kind: str = STOP_RULES[0]
     window: int = 200
     min_gain: float = 0.01
-    settle_window: int = 30
+    settle_window: int = 100
     winding_tolerance: float = 0.005
     plane_tolerance: float = 0.001
     collision_tolerance: float = 0.5

@@ -16,7 +16,15 @@ from pydrake.math import RigidTransform
 from topo_drake.errors import ParameterError
 from topo_drake.hands import get_hand
 from topo_drake.scene import HandScene
-from topo_drake.verify.cases import CLOSED, FLAT, ball_beside_palm, block_on_palm, ring_mesh, ring_pieces
+from topo_drake.verify.cases import (
+    CLOSED,
+    FLAT,
+    RING,
+    ball_beside_palm,
+    block_on_palm,
+    ring_mesh,
+    ring_pieces,
+)
 from topo_drake.verify.escape import (
     RESOLUTION,
     EscapeChecker,
@@ -168,6 +176,20 @@ def test_ring_on_closed_hand_held_at_cage_friction(ring):
     res = run_hold(hold, RigidTransform(), CLOSED, 0.05)
     assert res.held and res.simulated == pytest.approx(8.5)
     assert res.left_in == ""
+
+
+def test_heavy_thin_ring_stays_caged_without_sinking_into_the_fingers(ring):
+    """The 1 cm tube of the caged ring, made as heavy as the chair (2.7 kg: 80 times the
+    density), levers its weight into the fingers under every gravity direction: at the cage
+    friction the closed hand keeps it (linked by construction), and no contact sinks a quarter
+    of the tube's thickness in (a convex piece pushed past half of it comes out the far side)."""
+    mesh, dec = ring
+    s = PhysicsSettings(density=80_000.0)
+    hold = build_hold_plant(mesh, dec.pieces, settings=s)
+    assert hold.mass.mass == pytest.approx(2.7, abs=0.05)
+    res = run_hold(hold, RigidTransform(), CLOSED, s.cage_friction)
+    assert res.held and res.left_in == "" and res.simulated == pytest.approx(8.5)
+    assert 0.0 < res.penetration < 0.25 * 2 * RING["minor"]
 
 
 def test_ball_beside_open_hand_falls(ball):

@@ -17,7 +17,10 @@ PD-held, their own weight is left out), held for ``force_period`` between update
 Verdicts: ``held`` -- the object's centroid never leaves the sphere about the palm centre of
 radius (hand bounding radius + object radius) and the state stays finite; ``firm`` -- it also
 ends within 2 cm of where it started in the hand frame; ``max_displacement`` -- the largest
-centroid displacement (m) seen, sampled every ``force_period``.
+centroid displacement (m) seen, sampled every ``force_period``; ``penetration`` -- the deepest
+hand-object point-contact penetration (m) at the checks (every ``CHECK_PERIOD``), the
+plausibility of the contact model: the object's 1 cm parts must not sink into a finger by a
+good part of their thickness.
 """
 
 from __future__ import annotations
@@ -90,8 +93,9 @@ def default_protocol(R_WP=None, seed: int = 0) -> list[Phase]:
 @dataclass
 class HoldResult:
     """held, firm, max_displacement (m), friction; also the phase where the object left
-    (or ""), the final displacement (m), simulated, wall and CPU seconds (this process's CPU
-    time, which other jobs on a busy machine do not inflate as they do the wall time)."""
+    (or ""), the final displacement (m), the deepest penetration (m) at the checks,
+    simulated, wall and CPU seconds (this process's CPU time, which other jobs on a busy
+    machine do not inflate as they do the wall time)."""
 
     held: bool
     firm: bool
@@ -99,6 +103,7 @@ class HoldResult:
     friction: float
     left_in: str = ""
     final_displacement: float = float("nan")
+    penetration: float = 0.0
     simulated: float = 0.0
     seconds: float = 0.0
     cpu_seconds: float = 0.0
@@ -112,6 +117,7 @@ class HoldResult:
             "friction": self.friction,
             "left_in": self.left_in,
             "final_displacement": self.final_displacement,
+            "penetration": self.penetration,
             "simulated": self.simulated,
             "seconds": self.seconds,
             "cpu_seconds": self.cpu_seconds,
@@ -158,7 +164,8 @@ def run_hold(
     The simulation advances in chunks of at most ``CHECK_PERIOD``; after each, the logged
     centroid samples (every ``force_period``) are checked, and the test stops at the first
     sample outside the palm sphere or not finite (the verdict, the maximum and final
-    displacements and the simulated time are those of that sample).
+    displacements and the simulated time are those of that sample); the contacts' deepest
+    penetration is read at the end of each chunk.
 
     Args:
         hold: a ``HoldScene`` (built once, reused).
@@ -205,10 +212,11 @@ def run_hold(
     if hold.visualizer is not None:
         hold.visualizer.StartRecording()
     end = ends[-1]
-    checked, t, stop = 0, 0.0, None
+    checked, t, stop, depth = 0, 0.0, None, 0.0
     while stop is None and t < end - 1e-9:
         t = min(end, t + CHECK_PERIOD)
         sim.AdvanceTo(t)
+        depth = max(depth, deepest_penetration(hold))
         times, p = log.sample_times(), log.data()
         new = np.nonzero(times[checked:] > 1e-9)[0] + checked
         bad = ~np.all(np.isfinite(p[:, new]), axis=0) | (
@@ -245,10 +253,28 @@ def run_hold(
         friction=float(friction),
         left_in=left,
         final_displacement=final,
+        penetration=depth,
         simulated=simulated,
         seconds=time.perf_counter() - t_wall,
         cpu_seconds=time.process_time() - t_cpu,
         trace=samples,
+    )
+
+
+def deepest_penetration(hold) -> float:
+    """Deepest penetration (m, >= 0) of the point contacts at the plant context's state (the
+    hand's own pairs are filtered out, so every contact is a hand-object one; a non-finite
+    state gives 0)."""
+    q = hold.plant.GetPositions(hold.plant_context)
+    if not np.all(np.isfinite(q)):
+        return 0.0
+    results = hold.plant.get_contact_results_output_port().Eval(hold.plant_context)
+    return max(
+        (
+            results.point_pair_contact_info(k).point_pair().depth
+            for k in range(results.num_point_pair_contacts())
+        ),
+        default=0.0,
     )
 
 

@@ -25,7 +25,13 @@ class PhysicsSettings:
         time_step: discrete MultibodyPlant step (s); SAP, point contact between the hand's
             primitives and the object's convex pieces.
         point_stiffness: point-contact stiffness (N/m) of every geometry (Drake combines two
-            springs in series, so a hand-object contact is half as stiff).
+            springs in series, so a hand-object contact is half as stiff: 1e6 N/m). A point
+            contact's penetration is its force over that stiffness, and a convex piece whose
+            penetration passes half its thickness is pushed out through its far side. A 2.8 kg
+            object (the chair) hanging on a 1 cm rail levers its 27 N weight into 100-1000 N
+            finger contacts: at 1e6 N/m they sink 0.1-1 mm, against 10-100 mm at 1e4 N/m, where
+            the rails passed through the 1.8 cm fingers. SAP caps a stiffness its time step
+            cannot resolve (near-rigid regime), so a stiff value costs no stability.
         dissipation: SAP relaxation time of the contacts (s).
         friction: Coulomb friction (static = dynamic) of the grasp test; Drake combines two
             coefficients as 2 a b / (a + b), and both sides get this value, so it is the
@@ -51,7 +57,7 @@ class PhysicsSettings:
 
     time_step: float = 1e-3
     approximation: str = "sap"
-    point_stiffness: float = 2.0e4
+    point_stiffness: float = 2.0e6
     dissipation: float = 0.01
     friction: float = 0.5
     cage_friction: float = 0.05

@@ -22,6 +22,7 @@ from topo_drake.verify.cases import (
     RING,
     ball_beside_palm,
     block_on_palm,
+    block_on_thumb,
     ring_mesh,
     ring_pieces,
 )
@@ -209,6 +210,22 @@ def test_block_on_flat_palm_held_under_minus_z_only(block):
     assert down.held and down.firm and down.max_displacement < 0.002
     full = run_hold(hold, RigidTransform(), FLAT, 0.5)
     assert not full.held and full.left_in == "gravity +x"  # the first direction along the palm
+
+
+def test_a_heavy_load_presses_a_finger_onto_its_stop_not_past_it():
+    """A 9 kg box (150 000 kg/m^3) laid on the flat thumb under -z gravity presses its
+    proximal link down with 2.9 N m, past what the squeeze (0.05 rad at 20 N m/rad: 1 N m)
+    pushes back: the joint comes to rest on its stop at 0, as the hand's mechanical stop
+    holds it, and the box stays on the finger."""
+    mesh, dec = block_on_thumb()
+    hold = build_hold_plant(mesh, dec.pieces, settings=PhysicsSettings(density=150_000.0))
+    assert hold.mass.mass == pytest.approx(9.0)
+    res = run_hold(
+        hold, RigidTransform(), FLAT, 0.5, protocol=[Phase("settle", 0.5)] + gravity_phases(["-z"])
+    )
+    assert res.held and res.final_displacement < 0.01
+    q = dict(zip(hold.hand.joint_names, hold.plant.GetPositions(hold.plant_context)[hold.joint_q]))
+    assert q["f3_proximal_joint"] == pytest.approx(0.0, abs=0.002)
 
 
 @pytest.fixture(scope="module")

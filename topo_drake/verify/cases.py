@@ -5,7 +5,8 @@ The closed Barrett hand (every flexion at its 140 degree limit) curls each finge
 palm, so the space between the palm and the curled fingers is a tunnel along the palm x axis,
 closed all round: a ring whose tube runs through that tunnel and around the outside of the
 hand is linked with the hand (caged). The flat hand (u = 0) stretches the fingers out: an
-object resting on its palm is held against -z gravity only.
+object resting on its palm is held against -z gravity only; one resting on the thumb's (F3's)
+proximal link presses it onto its stop at 0.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ CLOSED = np.array([0.0, math.radians(140), math.radians(140), math.radians(140)]
 FLAT = np.zeros(4)
 OPEN = np.array([0.0, 0.5, 0.5, 0.5])  # the Barrett's open pre-shape
 PALM_TOP = 0.086  # m, top of the palm's collision geometry (the f3 knuckle box)
+F3_PROXIMAL_TOP = 0.093  # m, top of the flat hand's F3 proximal box (y from 0.05 to 0.12 m)
 RING = {"major": 0.07, "minor": 0.005, "bottom": 0.094}  # m
 
 
@@ -70,4 +72,14 @@ def ball_beside_palm(radius: float = 0.03):
 
     mesh = trimesh.creation.icosphere(subdivisions=3, radius=radius)
     mesh.apply_translation([0, 0.045 + 0.015 + radius, 0.04])
+    return mesh, ConvexPieces([mesh.vertices])
+
+
+def block_on_thumb(gap: float = 1e-4):
+    """(mesh, pieces): a 4 x 5 x 3 cm box (x, y, z) resting ``gap`` (m) above the flat hand's
+    F3 proximal link, centred 3.3 cm out from the joint (at y = 0.05 m)."""
+    import trimesh
+
+    mesh = trimesh.creation.box([0.04, 0.05, 0.03])
+    mesh.apply_translation([0, 0.083, F3_PROXIMAL_TOP + 0.015 + gap])
     return mesh, ConvexPieces([mesh.vertices])

@@ -179,12 +179,10 @@ def build_hold_plant(
             body, RigidTransform(), Mesh(mem), "object_visual", np.array([0.8, 0.6, 0.3, 1.0])
         )
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
-    # No joint-limit constraints: in SAP they triple the cost of a step (0.3 against 0.09 ms
-    # for the hand alone), and the PD set-points are clipped to the limits, so the fingers are
-    # held at or inside them by the PD stiffness (a load of 0.3 N m moves a finger 0.015 rad).
-    for name in hand.joint_names:
-        joint = plant.GetJointByName(name, hand_instance)
-        joint.set_position_limits([-np.inf], [np.inf])
+    # The finger joints keep the model's position limits (SAP limit constraints, the hand's
+    # mechanical stops): a load beyond the PD's effort limit back-drives a finger, but not
+    # past its stop. A 2.8 kg object levered on a finger pushes it up to 1 rad past a stop
+    # without them; they add about 10 % to a hold test's CPU time.
     # every hand joint PD-held: the velocity term as the joint's damping, the position term below
     for name in hand.joint_names:
         _actuator_of(plant, plant.GetJointByName(name, hand_instance))

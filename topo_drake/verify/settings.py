@@ -29,8 +29,8 @@ class PhysicsSettings:
             contact's penetration is its force over that stiffness, and a convex piece whose
             penetration passes half its thickness is pushed out through its far side. A 2.8 kg
             object (the chair) hanging on a 1 cm rail levers its 27 N weight into 100-1000 N
-            finger contacts: at 1e6 N/m they sink 0.1-1 mm, against 10-100 mm at 1e4 N/m, where
-            the rails passed through the 1.8 cm fingers. SAP caps a stiffness its time step
+            finger contacts: at 1e6 N/m they sink 0.1-1 mm; at 1e4 N/m, 10-100 mm, deep enough
+            for a 1 cm rail to pass through a 1.8 cm finger. SAP caps a stiffness its time step
             cannot resolve (near-rigid regime), so a stiff value costs no stability.
         dissipation: SAP relaxation time of the contacts (s).
         friction: Coulomb friction (static = dynamic) of the grasp test; Drake combines two

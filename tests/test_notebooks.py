@@ -3,6 +3,7 @@
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 nbformat = pytest.importorskip("nbformat")
@@ -71,3 +72,20 @@ def test_paper_reproduction_notebook(tmp_path):
         assert (d / "report.md").read_text().startswith("# ")
         for f in data["figures"]:
             assert (d / f).read_bytes()[:4] == b"\x89PNG"
+    # a run of a built-in object records what rebuilds it, so `topo-drake verify` takes it: the
+    # rebuilt cloud holds every vertex of the run's loops
+    from topo_drake.io import load_points
+    from topo_drake.verify.command import read_grasps
+
+    for run in sorted((tmp_path / "results" / "objects" / "runs").glob("*.json")):
+        data = read_grasps(run)
+        o = data["input_options"]
+        cloud = load_points(
+            o["input"], points=o["points"], noise=o["noise"], seed=o["seed"], scale=o["scale"]
+        )
+        assert len(cloud.points) == data["points"]
+        for loop in data["loops"]:
+            gap = np.linalg.norm(np.asarray(loop["vertices"])[:, None] - cloud.points[None], axis=2).min(
+                axis=1
+            )
+            assert gap.max() < 1e-6, run.name

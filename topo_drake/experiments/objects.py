@@ -43,7 +43,10 @@ def objects_experiment(config: ExperimentConfig | None = None) -> ExperimentResu
             loops = find_cloud_loops(cloud.points, hc)
             for approach in approaches:
                 label = f"{name}_{approach}" + (f"_{hand}" if len(hands) > 1 else "")
-                r = grasp_run(label, name, 1.0, cloud.points, loops, cloud.mesh, approach, hc)
+                sampled = {"input": name, "points": n, "noise": noise, "scale": 1.0}
+                r = grasp_run(
+                    label, name, 1.0, cloud.points, loops, cloud.mesh, approach, hc, sampled=sampled
+                )
                 runs.append(r)
                 rows.append(
                     {

@@ -53,6 +53,7 @@ def grasp_run(
     approach: str,
     config: ExperimentConfig,
     decomposition=None,
+    sampled: dict | None = None,
 ) -> RunRecord:
     """Procedure 1 on one cloud with the config's grasp options, as a RunRecord.
 
@@ -61,6 +62,10 @@ def grasp_run(
             potential, or None for the filtered Delaunay boundary surface (the paper's real mug).
         decomposition: the collision pieces (``ConvexDecomposition``) when the caller has
             them (default: V-HACD of the collision mesh).
+        sampled: how ``points`` were sampled from a built-in object (``input``, ``points``,
+            ``noise``, ``scale``; the seed is the config's), recorded as the result's
+            ``input_options`` so that ``topo-drake verify runs/<label>.json`` rebuilds the object;
+            None for a cloud it cannot rebuild (a view with its shadow).
     A cloud without a graspable loop gives a record with zero start poses and the reason in
     ``note`` (an experiment reports it rather than failing).
     """
@@ -105,6 +110,17 @@ def grasp_run(
         rec.note = str(exc)
         rec.seconds = time.perf_counter() - t0
         return rec
+    if sampled is not None:
+        from topo_drake.scenario import scenario_for
+
+        result.input_options = {
+            **sampled,
+            "seed": config.seed,
+            "view": None,
+            "epsilon": float(loops_result.epsilon),
+            "hand": config.hand,
+            "scenario": str(scenario_for(config.hand)),
+        }
     s = result.summary()
     rec.result = result
     rec.start_poses, rec.rejected, rec.hypotheses = s["start_poses"], s["rejected"], s["hypotheses"]

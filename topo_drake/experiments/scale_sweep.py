@@ -47,7 +47,18 @@ def scale_sweep(config: ExperimentConfig | None = None) -> ExperimentResult:
         loops = find_cloud_loops(cloud.points, config, min_diameter=0.0)
         for hand in hands:
             label = f"cup_{round(100 * s):03d}" + (f"_{hand}" if len(hands) > 1 else "")
-            r = grasp_run(label, "cup", s, cloud.points, loops, cloud.mesh, approach, config.for_hand(hand))
+            sampled = {"input": "cup", "points": n, "noise": noise, "scale": s}
+            r = grasp_run(
+                label,
+                "cup",
+                s,
+                cloud.points,
+                loops,
+                cloud.mesh,
+                approach,
+                config.for_hand(hand),
+                sampled=sampled,
+            )
             runs.append(r)
             diam = ", ".join(f"{1000 * lp['inner_diameter']:.0f}" for lp in r.loops) or "-"
             rows.append(

@@ -6,8 +6,9 @@ reachability -> OMPL/Toppra -> execution in physics. Success: the object ends >=
 its start and in the hand. Reported per object: picks that lifted the object (for the cup
 also how many through a hole: the grasped loop threads one of the object's holes, which for the
 cup is its handle), the median seconds of every
-stage and of the whole pick, and the slowest pick (target: <= 60 s of wall time on 2 cores). The
-machine's load average is printed with the results, since the stage times scale with it.
+stage and of the whole pick, the slowest pick (target: <= 60 s of wall time on 2 cores) and the
+median CPU seconds of a pick (this process and its worker processes). The machine's load
+average is printed with the results, since the wall times scale with it.
 
 Targets (seeds 0-9): cup >= 8/10, double torus and scissors >= 7/10, the YCB mug at 2.5x
 >= 7/10.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import time
 
 import numpy as np
@@ -55,6 +57,13 @@ def through_hole(result, name: str, scale: float) -> bool | None:
     return bool(threaded_holes(local, curves))
 
 
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its finished child processes
+    (the hand pipeline's worker pool is joined when its stage ends)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", default=DEFAULT_OBJECTS, help="comma list; NAME@SCALE scales the object")
@@ -76,6 +85,7 @@ def main() -> None:
         per = []
         for seed in _seeds(args.seeds):
             t0 = time.perf_counter()
+            cpu0 = cpu_seconds()
             load0 = os.getloadavg()[0]
             try:
                 r = pick(
@@ -107,12 +117,13 @@ def main() -> None:
                     "error": str(exc),
                 }
             rec["load"] = round((load0 + os.getloadavg()[0]) / 2, 1)
+            rec["cpu_s"] = round(cpu_seconds() - cpu0, 1)
             per.append(rec)
             records.append(rec)
             print(
                 json.dumps(
                     {k: rec.get(k) for k in ("object", "seed", "success", "through_hole", "error", "load")}
-                    | {"total_s": round(rec["seconds"]["total"], 1)}
+                    | {"total_s": round(rec["seconds"]["total"], 1), "cpu_s": rec["cpu_s"]}
                 ),
                 flush=True,
             )
@@ -126,6 +137,7 @@ def main() -> None:
         for s in (*STAGES, "total"):
             row[f"median {s} (s)"] = round(float(np.median([r["seconds"].get(s, 0.0) for r in per])), 1)
         row["max total (s)"] = round(max(r["seconds"]["total"] for r in per), 1)
+        row["median CPU (s)"] = round(float(np.median([r["cpu_s"] for r in per])), 1)
         row["load avg"] = round(float(np.mean([r["load"] for r in per])), 1)
         rows.append(row)
     print(format_table(rows))

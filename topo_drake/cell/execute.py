@@ -26,6 +26,7 @@ auto-grasp configuration, then to the plan's squeeze set-point, without a limit.
 
 from __future__ import annotations
 
+import bisect
 import time
 from dataclasses import dataclass, field
 
@@ -68,18 +69,37 @@ class PickPlan:
         return out
 
 
-def set_points(hand, u) -> np.ndarray:
+class SetPoints:
     """PD set-points (nj,) of the hand's joints for u (nu,): a coordinate in radians is clipped
     to its limits and the joints it drives to theirs (``Hand.joint_positions``); a coordinate
     that is a length (a gripper's opening, m) is not, nor the joints it drives, so that a
     squeeze past closed stays a set-point beyond the finger's stop: each finger then presses
     with its PD stiffness times the travel left, up to the actuator's effort limit (the
-    gripper's grip force), whatever the width it closed on."""
-    u = hand.check_u(u)
-    length = np.array([unit == "m" for unit in hand.u_units])
-    q = hand.coupling @ np.where(length, u, np.clip(u, hand.u_lower, hand.u_upper))
-    free = (hand.coupling[:, length] != 0).any(axis=1)
-    return np.where(free, q, np.clip(q, hand.joint_lower, hand.joint_upper))
+    gripper's grip force), whatever the width it closed on.
+
+    The masks and limits are taken from the hand once (the command evaluates this at every
+    physics step); ``order`` (nj,) picks and orders the joints (default: hand.joint_names).
+    """
+
+    def __init__(self, hand, order=None):
+        order = np.arange(hand.coupling.shape[0]) if order is None else np.asarray(order, int)
+        self.hand = hand
+        self.length = np.array([unit == "m" for unit in hand.u_units])
+        self.coupling = np.asarray(hand.coupling, float)[order]
+        self.free = (self.coupling[:, self.length] != 0).any(axis=1)
+        self.u_lower, self.u_upper = np.asarray(hand.u_lower, float), np.asarray(hand.u_upper, float)
+        self.q_lower = np.asarray(hand.joint_lower, float)[order]
+        self.q_upper = np.asarray(hand.joint_upper, float)[order]
+
+    def __call__(self, u) -> np.ndarray:
+        u = self.hand.check_u(u)
+        q = self.coupling @ np.where(self.length, u, np.minimum(np.maximum(u, self.u_lower), self.u_upper))
+        return np.where(self.free, q, np.minimum(np.maximum(q, self.q_lower), self.q_upper))
+
+
+def set_points(hand, u) -> np.ndarray:
+    """``SetPoints`` of the hand (nj,) for u (nu,), in hand.joint_names order."""
+    return SetPoints(hand)(u)
 
 
 def closing_directions(hand) -> np.ndarray:
@@ -101,6 +121,7 @@ class PickCommand(LeafSystem):
         self.plan, self.hand = plan, hand
         self.perm = np.asarray(hand_permutation, int)  # actuator order -> hand.joint_names index
         self.starts = plan.times()
+        self.ends = [seg.end_time() for seg in plan.segments]
         t_close = self.starts[plan.close_after] + plan.segments[plan.close_after].end_time()
         self.t_close = t_close
         nj = len(self.perm)
@@ -110,6 +131,8 @@ class PickCommand(LeafSystem):
             closed[k] = hand.closed_limit(k)
         self.u_closed = closed + (np.asarray(plan.u_squeeze) - plan.u_grasp)
         self.direction = closing_directions(hand)[self.perm]  # (nj,) actuator order
+        self.set_points = SetPoints(hand, self.perm)  # actuator order
+        self.coupling = np.asarray(hand.coupling, float)[self.perm]
         self.measured_index = self.close_effort = None
         self.measured_port = self.DeclareVectorInputPort("hand_measured", 2 * nj)
         self.DeclareVectorOutputPort("iiwa_state", BasicVector(14), self._arm)
@@ -131,6 +154,8 @@ class PickCommand(LeafSystem):
             [close_force if isinstance(a.joint(), PrismaticJoint) else close_effort for a in acts]
         )
         self.full_effort = np.array([a.effort_limit() for a in acts])
+        self.effort_gap = np.maximum(self.full_effort - self.close_effort, 0.0)
+        self.no_limit = np.full(len(self.perm), np.inf)
 
     def effort_at(self, t: float) -> np.ndarray | None:
         """(nj,) largest PD effort (N m or N) of a closing joint towards closed at time t: the
@@ -141,17 +166,16 @@ class PickCommand(LeafSystem):
         p = self.plan
         a = (t - self.t_close - p.close_seconds) / p.squeeze_seconds
         if a >= 1.0:
-            return np.full(len(self.perm), np.inf)
-        return self.close_effort + max(a, 0.0) * np.maximum(self.full_effort - self.close_effort, 0.0)
+            return self.no_limit
+        return self.close_effort + max(a, 0.0) * self.effort_gap
 
     def _arm(self, context, output):
         t = context.get_time()
-        segs = self.plan.segments
-        k = max(i for i in range(len(segs)) if self.starts[i] <= t or i == 0)
-        seg = segs[k]
-        tau = min(max(t - self.starts[k], 0.0), seg.end_time())
+        k = max(0, bisect.bisect_right(self.starts, t, 0, len(self.plan.segments)) - 1)
+        seg, end = self.plan.segments[k], self.ends[k]
+        tau = min(max(t - self.starts[k], 0.0), end)
         q = seg.value(tau).ravel()
-        v = seg.EvalDerivative(tau, 1).ravel() if tau < seg.end_time() else np.zeros(7)
+        v = seg.EvalDerivative(tau, 1).ravel() if tau < end else np.zeros(7)
         output.SetFromVector(np.concatenate([q, v]))
 
     def u_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -182,8 +206,8 @@ class PickCommand(LeafSystem):
     def _hand(self, context, output):
         t = context.get_time()
         u, du = self.u_at(t)
-        q = set_points(self.hand, u)[self.perm]
-        v = (self.hand.coupling @ du)[self.perm]
+        q = self.set_points(u)
+        v = self.coupling @ du
         limit = self.effort_at(t)
         if limit is not None:
             x = self.measured_port.Eval(context)

@@ -8,15 +8,17 @@
    runs on the same points, with the table (a slab under the object, its top the arm's
    minimum distance above the fitted table plane) added to the collision geometry of the
    approach planner and the controller.
-3. Every hypothesis, best Gauss linking first, gets inverse kinematics to its pre-grasp
-   (the grasp pose moved back ``standoff`` along the approach axis, hand open with the
-   hypothesis' pre-shape) and its grasp (``reach.reach_hypotheses``); unreachable ones keep
-   the reason.
-4. The best reachable hypotheses, in turn, are planned (OMPL from home to the pre-grasp, the
-   straight final approach, the straight lift) and timed (Toppra), then executed in physics
-   (``execute``) until one lifts the object or ``attempts`` have been executed. A hypothesis
-   whose palm pose is that of one already executed and failed (``grasps.same_grasp``) is
-   skipped: the hand would meet the object as it did there.
+3. The hypotheses, best Gauss linking first (``reach.rank_for_arm``), are taken in turn
+   until one lifts the object or ``attempts`` have been executed. Each gets inverse
+   kinematics to its pre-grasp (the grasp pose moved back ``standoff`` along the approach
+   axis, hand open with the hypothesis' pre-shape) and its grasp (``reach.reach_one``);
+   an unreachable one keeps the reason. A reachable one is planned (``attempt``: OMPL from
+   home to the pre-grasp, the straight final approach, the straight lift, timed by Toppra),
+   then executed in physics (``execute``). A hypothesis whose palm pose is that of one
+   already executed and failed (``grasps.same_grasp``) is skipped: the hand would meet the
+   object as it did there. The hypotheses after the last one taken are recorded as not
+   reached (no IK is spent on them); the IK seeds come from one seeded generator in rank
+   order, so the ones taken get the seeds they would get if every hypothesis were reached.
 """
 
 from __future__ import annotations
@@ -24,21 +26,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from pydrake.math import RigidTransform
 
+from topo_drake.cell.attempt import plan_attempt
 from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
-from topo_drake.cell.grasps import (
-    FREE_END,
-    approach_blocked,
-    load_object_mesh,
-    pregrasp_pose,
-    same_grasp,
-    slab_mesh,
-    table_slab,
-)
-from topo_drake.cell.motion import Clearance, cartesian_path, plan_joint_path, time_parametrize
+from topo_drake.cell.grasps import load_object_mesh, same_grasp, slab_mesh, table_slab
 from topo_drake.cell.perception import render_views, segment_object, subsample, view_points
-from topo_drake.cell.reach import PlanningModel, reach_hypotheses
+from topo_drake.cell.reach import PlanningModel, not_reached, rank_for_arm, reach_one, workspace
 from topo_drake.cell.results import STAGES, PickResult
 from topo_drake.cell.scenario import load_cell_scenario
 from topo_drake.cell.see_through import mark_seen_through
@@ -148,8 +141,9 @@ def pick(
     points = subsample(seen.points, sc.perception.points, seed)
     t = lap("perception", t)
     bar.step()
-    model = PlanningModel(sc)
-    shoulder, radius = model.workspace()
+    shoulder, radius = workspace(
+        station.plant, station.plant.GetMyMutableContextFromRoot(context), station.instances, hand
+    )
     nearest = float(np.linalg.norm(points - shoulder, axis=1).min())
     if nearest > radius:
         bar.close()
@@ -198,23 +192,23 @@ def pick(
     bar.step()
     bar.stage("reachability")
     model = PlanningModel(sc, list(seen_pieces.pieces))
-    found = reach_hypotheses(model, grasps.hypotheses, hand, sc.reach, np.random.default_rng(seed))
-    t = lap("reachability", t)
-    bar.step()
-    if not any(a.reachable for a in found):
-        bar.close()
-        why = found[0].reason if found else "no hypotheses"
-        raise UnreachableError(
-            f"no grasp hypothesis of {name} is reachable by the arm ({len(found)} hypotheses; best: {why})"
-        )
+    ranked = rank_for_arm(grasps.hypotheses)
+    rng = np.random.default_rng(seed)
     perm = hand_permutation(model.plant, model.instances["hand"], hand)
     executed = 0
     picked = None
     html = None
+    found = []
     failed = []  # palm poses (RigidTransform) of the executed hypotheses that failed
     ex_settings = sc.execution
-    for a in found:
-        if not a.reachable or executed >= attempts:
+    for r, h in enumerate(ranked):
+        if picked is not None or executed >= attempts:
+            break
+        t = time.perf_counter()
+        a = reach_one(model, h, r, hand, sc.reach, rng)
+        found.append(a)
+        t = lap("reachability", t)
+        if not a.reachable:
             continue
         like = next(
             (
@@ -227,103 +221,15 @@ def pick(
         if like is not None:
             a.reason = f"the same grasp as hypothesis {like}, which was executed and failed"
             continue
-        t = time.perf_counter()
         bar.stage(f"plan {a.rank}")
-        X_grasp = as_pose(a.pose)
-        u_open = a._u_open
-        path = plan_joint_path(model, model.home, a._pre_q, u_open, sc.planner, seed + a.rank)
-        a.plan = {
-            "joint_path": {
-                "ok": path.ok,
-                "reason": path.reason,
-                "waypoints": path.waypoints.tolist(),
-                "seconds": path.seconds,
-                "checks": path.checks,
-            }
-        }
-        segments = None
-        if path.ok:
-            approach, why = cartesian_path(
-                model,
-                a._pre_q,
-                pregrasp_pose(X_grasp, hand, sc.reach.standoff),
-                X_grasp,
-                u_open,
-                sc.reach,
-                sc.reach.approach_steps,
-                grasp=True,
-            )
-            X_lift = RigidTransform(X_grasp.rotation(), X_grasp.translation() + [0, 0, sc.execution.lift])
-            lift, why_lift = (
-                (None, "")
-                if approach is None
-                else cartesian_path(
-                    model,
-                    approach[-1],
-                    X_grasp,
-                    X_lift,
-                    np.asarray(a.u),
-                    sc.reach,
-                    sc.reach.approach_steps,
-                    grasp=True,
-                )
-            )
-            blocked = (
-                None
-                if approach is None
-                else approach_blocked(
-                    model,
-                    approach,
-                    u_open,
-                    sc.planner.clearance,
-                    sc.planner.resolution,
-                    FREE_END / sc.reach.standoff,
-                )
-            )
-            if blocked is not None:
-                a.plan["reason"] = (
-                    f"final approach: the open hand meets the seen object at {blocked:.2f} of the line"
-                )
-            elif approach is None or lift is None:
-                a.plan["reason"] = f"final approach: {why}" if approach is None else f"lift: {why_lift}"
-            else:
-                tm = sc.timing
-                checker = Clearance(model, u_open, sc.planner.clearance, sc.planner.resolution)
-                segments = [
-                    time_parametrize(
-                        model,
-                        path.waypoints,
-                        tm.velocity_scale,
-                        tm.acceleration_scale,
-                        tm.gridpoints,
-                        checker,
-                    ),
-                    time_parametrize(
-                        model, approach, tm.approach_velocity_scale, tm.acceleration_scale, tm.gridpoints
-                    ),
-                    time_parametrize(
-                        model, lift, tm.lift_velocity_scale, tm.acceleration_scale, tm.gridpoints
-                    ),
-                ]
-                a.plan.update(
-                    {
-                        "approach": approach.tolist(),
-                        "lift": lift.tolist(),
-                        "durations": [s.end_time() for s in segments],
-                    }
-                )
-        else:
-            a.plan["reason"] = f"joint path: {path.reason}"
-        a.planned = segments is not None
-        if not a.planned:
-            a.reason = a.plan["reason"]
+        segments = plan_attempt(model, a, sc, hand, seed + a.rank)
         t = lap("planning", t)
-        if not a.planned:
+        if segments is None:
             continue
         bar.stage(f"execute {a.rank}")
         plan = PickPlan(
             segments,
-            u_open,
+            a._u_open,
             np.asarray(a.u),
             hand.squeezed(a.u, physics.contact.squeeze, physics.contact.squeeze_length, clip=False),
             1,
@@ -350,7 +256,18 @@ def pick(
         bar.step()
         if ex.success:
             picked = a.rank
-            break
+    if not any(a.reachable for a in found):
+        bar.close()
+        why = found[0].reason if found else "no hypotheses"
+        raise UnreachableError(
+            f"no grasp hypothesis of {name} is reachable by the arm ({len(found)} hypotheses; best: {why})"
+        )
+    why_not = (
+        f"not reached: hypothesis {picked} lifted the object"
+        if picked is not None
+        else f"not reached: the {attempts} attempt(s) were executed"
+    )
+    found += [not_reached(h, r, why_not) for r, h in list(enumerate(ranked))[len(found) :]]
     bar.close()
     for a in found:
         for k in ("_pre_q", "_grasp_q", "_u_open"):

@@ -128,28 +128,8 @@ class PlanningModel:
         return float(min(d)) if d else float(cap)
 
     def workspace(self) -> tuple[np.ndarray, float]:
-        """(shoulder (3,), radius): every point the hand can touch lies within radius (m) of
-        the shoulder (the origin of iiwa link 2): the distance from it to the farthest
-        fingertip frame with the arm straight up and the fingers straight."""
-        ctx = self.plant_context()
-        u = np.asarray(self.hand.u_lower, float)
-        self.plant.SetPositions(ctx, self.full_q(np.zeros(len(self.robot_q)), u))
-        body = self.plant.GetBodyByName(SHOULDER, self.instances["robot"])
-        shoulder = self.plant.EvalBodyPoseInWorld(ctx, body).translation()
-        tips = [f for c in self.hand.control_curves for f in (c[0], c[-1])]
-        radius = max(
-            np.linalg.norm(
-                self.plant.CalcPointsPositions(
-                    ctx,
-                    self.plant.GetFrameByName(f, self.instances["hand"]),
-                    np.zeros((3, 1)),
-                    self.plant.world_frame(),
-                ).ravel()
-                - shoulder
-            )
-            for f in tips
-        )
-        return shoulder, float(radius)
+        """``workspace`` of this model's plant."""
+        return workspace(self.plant, self.plant_context(), self.instances, self.hand)
 
     def seeds(self, n: int, rng) -> list[np.ndarray]:
         """The home configuration, then n - 1 random configurations within the joint limits."""
@@ -157,6 +137,37 @@ class PlanningModel:
         for _ in range(max(0, n - 1)):
             out.append(rng.uniform(self.q_lower, self.q_upper))
         return out
+
+
+def workspace(plant, context, instances, hand) -> tuple[np.ndarray, float]:
+    """(shoulder (3,), radius): every point the hand can touch lies within radius (m) of the
+    shoulder (the origin of iiwa link 2): the distance from it to the farthest fingertip frame
+    with the arm straight up and the fingers straight. Any plant of the cell's directives
+    (``instances``: robot and hand model instances) and a context of it (its positions are
+    changed)."""
+    robot = instances["robot"]
+    q = plant.GetPositions(context)
+    for j in plant.GetJointIndices(robot):
+        joint = plant.get_joint(j)
+        q[joint.position_start() : joint.position_start() + joint.num_positions()] = 0.0
+    for name, value in zip(hand.joint_names, hand.joint_positions(np.asarray(hand.u_lower, float))):
+        q[plant.GetJointByName(name, instances["hand"]).position_start()] = value
+    plant.SetPositions(context, q)
+    shoulder = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(SHOULDER, robot)).translation()
+    tips = [f for c in hand.control_curves for f in (c[0], c[-1])]
+    radius = max(
+        np.linalg.norm(
+            plant.CalcPointsPositions(
+                context,
+                plant.GetFrameByName(f, instances["hand"]),
+                np.zeros((3, 1)),
+                plant.world_frame(),
+            ).ravel()
+            - shoulder
+        )
+        for f in tips
+    )
+    return shoulder, float(radius)
 
 
 def _arm_plant(scenario):
@@ -279,45 +290,63 @@ def solve_ik(model: PlanningModel, X_WP, u, settings, seeds, *, grasp: bool = Fa
     return IkResult(False, None, reason, seeds_tried=len(seeds), seconds=time.perf_counter() - t0)
 
 
-def reach_hypotheses(model: PlanningModel, hypotheses, hand, settings, rng) -> list:
-    """The hand hypotheses, best Gauss linking first, as ``results.Attempt`` records with
-    inverse kinematics to each one's pre-grasp (the grasp pose moved back ``settings.standoff``
-    along the approach axis, the hand open with the hypothesis' pre-shape) and, when that is
-    reachable, to its grasp, seeded from the pre-grasp solution. An unreachable hypothesis
-    keeps ``reachable`` False and the reason; a reachable one carries its joint solutions.
+def rank_for_arm(hypotheses) -> list:
+    """The hand hypotheses best Gauss linking first (stable: ties keep the hand pipeline's
+    ranking)."""
+    return sorted(hypotheses, key=lambda h: -h.max_gauss_linking)
+
+
+def reach_one(model: PlanningModel, h, rank: int, hand, settings, rng):
+    """One hand hypothesis as a ``results.Attempt`` of rank ``rank``, with inverse kinematics
+    to its pre-grasp (the grasp pose moved back ``settings.standoff`` along the approach axis,
+    the hand open with the hypothesis' pre-shape) and, when that is reachable, to its grasp,
+    seeded from the pre-grasp solution. An unreachable hypothesis keeps ``reachable`` False
+    and the reason; a reachable one carries its joint solutions.
 
     Args:
-        model: ``PlanningModel`` of the cell. hypotheses: ``GraspHypothesis`` list. hand: the
-            ``Hand``. settings: the cell scenario's reach settings. rng: numpy Generator for
-            the IK seeds.
+        model: ``PlanningModel`` of the cell. h: a ``GraspHypothesis``. hand: the ``Hand``.
+            settings: the cell scenario's reach settings. rng: numpy Generator for the IK
+            seeds (hypotheses reached in rank order from one Generator get the same seeds
+            whichever of them are reached).
     """
     from topo_drake.cell.grasps import open_preshape, pregrasp_pose
     from topo_drake.cell.results import Attempt
     from topo_drake.poses import as_pose
 
-    ranked = sorted(hypotheses, key=lambda h: -h.max_gauss_linking)
-    found = []
-    for r, h in enumerate(ranked):
-        a = Attempt(r, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
-        X_grasp = as_pose(h.pose)
-        u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
-        a._u_open = u_open
-        pre = solve_ik(
-            model,
-            pregrasp_pose(X_grasp, hand, settings.standoff),
-            u_open,
-            settings,
-            model.seeds(settings.seeds, rng),
-        )
-        a.ik_pregrasp = pre.to_dict()
-        if not pre.ok:
-            a.reason = f"pre-grasp: {pre.reason}"
-        else:
-            grasp = solve_ik(model, X_grasp, u_open, settings, [pre.q] + model.seeds(2, rng), grasp=True)
-            a.ik_grasp = grasp.to_dict()
-            a.reachable = grasp.ok
-            a.reason = "" if grasp.ok else f"grasp: {grasp.reason}"
-            if grasp.ok:
-                a._pre_q, a._grasp_q = pre.q, grasp.q
-        found.append(a)
-    return found
+    a = Attempt(rank, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
+    X_grasp = as_pose(h.pose)
+    u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
+    a._u_open = u_open
+    pre = solve_ik(
+        model,
+        pregrasp_pose(X_grasp, hand, settings.standoff),
+        u_open,
+        settings,
+        model.seeds(settings.seeds, rng),
+    )
+    a.ik_pregrasp = pre.to_dict()
+    if not pre.ok:
+        a.reason = f"pre-grasp: {pre.reason}"
+        return a
+    grasp = solve_ik(model, X_grasp, u_open, settings, [pre.q] + model.seeds(2, rng), grasp=True)
+    a.ik_grasp = grasp.to_dict()
+    a.reachable = grasp.ok
+    a.reason = "" if grasp.ok else f"grasp: {grasp.reason}"
+    if grasp.ok:
+        a._pre_q, a._grasp_q = pre.q, grasp.q
+    return a
+
+
+def not_reached(h, rank: int, reason: str):
+    """A hypothesis the pick did not need, as a ``results.Attempt`` with no IK (``reason``)."""
+    from topo_drake.cell.results import Attempt
+
+    a = Attempt(rank, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
+    a.reason = reason
+    return a
+
+
+def reach_hypotheses(model: PlanningModel, hypotheses, hand, settings, rng) -> list:
+    """Every hand hypothesis, best Gauss linking first (``rank_for_arm``), reached by
+    ``reach_one``: a list of ``results.Attempt``."""
+    return [reach_one(model, h, r, hand, settings, rng) for r, h in enumerate(rank_for_arm(hypotheses))]

@@ -486,6 +486,40 @@ def test_joint_path_avoids_a_box_in_the_way(box_model, scenario):
     assert np.all(np.abs(V) <= 0.6 * model.v_max * 1.02 + 1e-6)
 
 
+def test_reaching_in_rank_order_gives_each_hypothesis_the_seeds_of_reaching_all(box_model, scenario):
+    """The pick reaches hypotheses one at a time, best Gauss linking first, from one seeded
+    generator: the first k get the IK solutions they get when every hypothesis is reached,
+    and a pose 2 m away is unreachable with the reason."""
+    from topo_drake.cell.reach import rank_for_arm, reach_hypotheses, reach_one
+    from topo_drake.hypotheses import GraspHypothesis
+    from topo_drake.poses import pose_to_list
+
+    model, _ = box_model
+    u = list(model.hand.open_u)
+    hyps = [
+        GraspHypothesis(0, k, "rrt", True, pose=pose_to_list(_palm_down(y)), u=u, max_gauss_linking=g)
+        for k, (y, g) in enumerate([(0.33, 0.5), (2.0, 0.9), (-0.33, 0.7)])
+    ]
+    every = reach_hypotheses(model, hyps, model.hand, scenario.reach, np.random.default_rng(3))
+    assert [a.segment for a in every] == [1, 2, 0] == [h.segment for h in rank_for_arm(hyps)]
+    assert [a.reachable for a in every] == [False, True, True] and all(a.reached for a in every)
+    assert "out of the arm's reach" in every[0].reason
+    rng = np.random.default_rng(3)
+    first = [
+        reach_one(model, h, r, model.hand, scenario.reach, rng) for r, h in enumerate(rank_for_arm(hyps)[:2])
+    ]
+    for lazy, full in zip(first, every):
+        assert (lazy.rank, lazy.segment, lazy.reachable, lazy.reason) == (
+            full.rank,
+            full.segment,
+            full.reachable,
+            full.reason,
+        )
+        for ik in ("ik_pregrasp", "ik_grasp"):
+            a, b = getattr(lazy, ik), getattr(full, ik)
+            assert a.get("q") == b.get("q") and a.get("seeds_tried") == b.get("seeds_tried")
+
+
 def test_unreachable_object_is_one_line_exit_2(tmp_path, capsys):
     from topo_drake.cli import main
 
@@ -603,6 +637,9 @@ def test_pick_lifts_the_cup(cup_pick):
     assert data["summary"]["hypotheses"] == len(data["attempts"]) > 0
     for a in data["attempts"]:
         assert a["reachable"] or a["reason"]
+    # the hypotheses are reached in rank order up to the one that lifted the cup, no further
+    assert [a["reached"] for a in data["attempts"]] == [a["rank"] <= data["picked"] for a in data["attempts"]]
+    assert all(a["reason"].startswith("not reached") for a in data["attempts"] if not a["reached"])
     # by its handle: the grasped loop, in the cup's frame, threads the handle by the oracle
     from topo_drake.holes import hole_curves, linking_numbers
     from topo_drake.poses import as_pose

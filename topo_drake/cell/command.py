@@ -55,7 +55,7 @@ def add_pick_parser(sub, parents) -> None:
 def pick_rows(result) -> list[dict]:
     """The summary table: counts, then seconds per stage."""
     c = result.counts()
-    row = {k: c[k] for k in ("hypotheses", "reachable", "planned", "executed", "lifted")}
+    row = {k: c[k] for k in ("hypotheses", "reached", "reachable", "planned", "executed", "lifted")}
     for s in STAGES:
         row[f"{s} (s)"] = round(result.seconds.get(s, 0.0), 1)
     row["total (s)"] = round(result.seconds.get("total", 0.0), 1)

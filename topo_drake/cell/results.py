@@ -11,7 +11,9 @@ STAGES = ("scene", "perception", "loops", "hypotheses", "reachability", "plannin
 @dataclass
 class Attempt:
     """One hand hypothesis in the cell: its rank (by max Gauss linking), the hand pipeline's
-    loop, segment, palm pose and u, and what each stage made of it."""
+    loop, segment, palm pose and u, and what each stage made of it. reached: IK was tried
+    (the pick stops reaching hypotheses once one lifts the object or its attempts are
+    executed; the rest keep reached False and say so in ``reason``)."""
 
     rank: int
     loop: int
@@ -19,6 +21,7 @@ class Attempt:
     max_gauss_linking: float
     pose: list
     u: list
+    reached: bool = False
     reachable: bool = False
     reason: str = ""
     ik_pregrasp: dict = field(default_factory=dict)
@@ -53,6 +56,7 @@ class PickResult:
         a = self.attempts
         return {
             "hypotheses": len(a),
+            "reached": sum(x.reached for x in a),
             "reachable": sum(x.reachable for x in a),
             "planned": sum(x.planned for x in a),
             "executed": sum(x.executed for x in a),

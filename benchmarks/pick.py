@@ -7,8 +7,9 @@ its start and in the hand. Reported per object: picks that lifted the object (fo
 also how many through a hole: the grasped loop threads one of the object's holes, which for the
 cup is its handle), the median seconds of every
 stage and of the whole pick, the slowest pick (target: <= 60 s of wall time on 2 cores) and the
-median CPU seconds of a pick (this process and its worker processes). The machine's load
-average is printed with the results, since the wall times scale with it.
+median CPU seconds of a pick (this process and its worker processes), of its hypotheses stage
+(the one stage that runs on the worker pool) and of the other stages (one process, in turn).
+The machine's load average is printed with the results, since the wall times scale with it.
 
 Targets (seeds 0-9): cup >= 8/10, double torus and scissors >= 7/10, the YCB mug at 2.5x
 >= 7/10.
@@ -22,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import time
 
 import numpy as np
@@ -57,13 +57,6 @@ def through_hole(result, name: str, scale: float) -> bool | None:
     return bool(threaded_holes(local, curves))
 
 
-def cpu_seconds() -> float:
-    """CPU seconds (user + system) of this process and of its finished child processes
-    (the hand pipeline's worker pool is joined when its stage ends)."""
-    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", default=DEFAULT_OBJECTS, help="comma list; NAME@SCALE scales the object")
@@ -74,7 +67,8 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="write every pick's summary here")
     args = ap.parse_args()
 
-    from topo_drake.cell.pick import STAGES, pick
+    from topo_drake.cell.pick import pick
+    from topo_drake.cell.results import STAGES, cpu_seconds
     from topo_drake.errors import TopoDrakeError
     from topo_drake.report import format_table
 
@@ -102,6 +96,7 @@ def main() -> None:
                     "success": r.success,
                     **r.counts(),
                     "seconds": r.seconds,
+                    "cpu_seconds": r.cpu_seconds,
                     "through_hole": through_hole(r, name, scale),
                     "loops": len(r.loops),
                     "picked": r.picked,
@@ -138,6 +133,11 @@ def main() -> None:
             row[f"median {s} (s)"] = round(float(np.median([r["seconds"].get(s, 0.0) for r in per])), 1)
         row["max total (s)"] = round(max(r["seconds"]["total"] for r in per), 1)
         row["median CPU (s)"] = round(float(np.median([r["cpu_s"] for r in per])), 1)
+        cpu = [r.get("cpu_seconds", {}) for r in per]
+        row["median CPU hypotheses (s)"] = round(float(np.median([c.get("hypotheses", 0.0) for c in cpu])), 1)
+        row["median CPU other stages (s)"] = round(
+            float(np.median([c.get("total", 0.0) - c.get("hypotheses", 0.0) for c in cpu])), 1
+        )
         row["load avg"] = round(float(np.mean([r["load"] for r in per])), 1)
         rows.append(row)
     print(format_table(rows))

@@ -520,6 +520,36 @@ def test_reaching_in_rank_order_gives_each_hypothesis_the_seeds_of_reaching_all(
             assert a.get("q") == b.get("q") and a.get("seeds_tried") == b.get("seeds_tried")
 
 
+def _burn(seconds: float) -> None:
+    import time
+
+    t0 = time.process_time()
+    while time.process_time() - t0 < seconds:
+        pass
+
+
+def test_stage_clock_counts_this_process_and_its_joined_workers():
+    """CPU of a stage: this process's own (time.process_time) and a child's that has been
+    joined (a fork pool's workers are joined when the hypotheses stage ends)."""
+    import multiprocessing as mp
+
+    from topo_drake.cell.results import STAGES, StageClock
+
+    clock = StageClock()
+    _burn(0.2)
+    clock.lap("scene")
+    with mp.get_context("fork").Pool(1) as pool:
+        pool.apply(_burn, (0.3,))
+        pool.close()
+        pool.join()
+    clock.lap("hypotheses")
+    clock.stop()
+    assert set(clock.wall) == set(clock.cpu) == {*STAGES, "total"}
+    assert clock.cpu["scene"] >= 0.2 and clock.wall["scene"] >= clock.cpu["scene"] - 0.02
+    assert clock.cpu["hypotheses"] >= 0.3
+    assert clock.cpu["total"] >= clock.cpu["scene"] + clock.cpu["hypotheses"] - 1e-6
+
+
 def test_unreachable_object_is_one_line_exit_2(tmp_path, capsys):
     from topo_drake.cli import main
 

@@ -23,8 +23,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from topo_drake.cell.attempt import plan_attempt
@@ -32,7 +30,7 @@ from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
 from topo_drake.cell.grasps import load_object_mesh, same_grasp, slab_mesh, table_slab
 from topo_drake.cell.perception import render_views, segment_object, subsample, view_points
 from topo_drake.cell.reach import PlanningModel, not_reached, rank_for_arm, reach_one, workspace
-from topo_drake.cell.results import STAGES, PickResult
+from topo_drake.cell.results import PickResult, StageClock
 from topo_drake.cell.scenario import load_cell_scenario
 from topo_drake.cell.see_through import mark_seen_through
 from topo_drake.cell.station import CellPhysics, build_station, place_object
@@ -116,15 +114,8 @@ def pick(
         raise ParameterError(f"--attempts must be at least 1, got {attempts}")
     physics = physics or CellPhysics()
     hand = get_hand(sc.hand)
-    seconds = {s: 0.0 for s in STAGES}
-    t_all = time.perf_counter()
+    clock = StageClock()
     bar = _Bar(progress, 4 + int(attempts))
-
-    def lap(stage, t0):
-        seconds[stage] += time.perf_counter() - t0
-        return time.perf_counter()
-
-    t = time.perf_counter()
     bar.stage("scene")
     name, mesh = load_object_mesh(object_name, scale)
     vhacd = load_scenario(sc.hand_scenario).object.vhacd.to_kwargs()
@@ -132,14 +123,14 @@ def pick(
     X_WO = place_object(mesh, seed, sc.placement)
     station = build_station(sc, mesh, true_pieces, X_WO, physics, cameras=int(views))
     context = station.diagram.CreateDefaultContext()
-    t = lap("scene", t)
+    clock.lap("scene")
     bar.stage("perception")
     rendered = render_views(station, context, int(views))
     raw, names = np.vstack([view_points(v) for v in rendered]), [v.name for v in rendered]
     seen = segment_object(raw, sc.perception, seed)
     seen.views = names
     points = subsample(seen.points, sc.perception.points, seed)
-    t = lap("perception", t)
+    clock.lap("perception")
     bar.step()
     shoulder, radius = workspace(
         station.plant, station.plant.GetMyMutableContextFromRoot(context), station.instances, hand
@@ -164,7 +155,7 @@ def pick(
             f"no graspable loop: {cameras} {len(rims)} loop(s) of {name} but through none of "
             f"them (the rim of a cavity, not a hole){more}"
         )
-    t = lap("loops", t)
+    clock.lap("loops")
     bar.stage("hypotheses")
     surface = loops.complex.boundary_surface()
     slab = table_slab(points, seen.plane, raise_by=sc.reach.min_distance + PENETRATION_TOLERANCE)
@@ -188,7 +179,7 @@ def pick(
         scenario=sc.hand_scenario,
         verbose=verbose,
     )
-    t = lap("hypotheses", t)
+    clock.lap("hypotheses")
     bar.step()
     bar.stage("reachability")
     model = PlanningModel(sc, list(seen_pieces.pieces))
@@ -204,10 +195,9 @@ def pick(
     for r, h in enumerate(ranked):
         if picked is not None or executed >= attempts:
             break
-        t = time.perf_counter()
         a = reach_one(model, h, r, hand, sc.reach, rng)
         found.append(a)
-        t = lap("reachability", t)
+        clock.lap("reachability")
         if not a.reachable:
             continue
         like = next(
@@ -223,7 +213,7 @@ def pick(
             continue
         bar.stage(f"plan {a.rank}")
         segments = plan_attempt(model, a, sc, hand, seed + a.rank)
-        t = lap("planning", t)
+        clock.lap("planning")
         if segments is None:
             continue
         bar.stage(f"execute {a.rank}")
@@ -252,7 +242,7 @@ def pick(
             ex.station.meshcat_visualizer.PublishRecording()
             meshcat.SetCameraPose(VIEWER_CAMERA, VIEWER_TARGET)
             html = meshcat.StaticHtml()
-        t = lap("execution", t)
+        clock.lap("execution")
         bar.step()
         if ex.success:
             picked = a.rank
@@ -272,7 +262,7 @@ def pick(
     for a in found:
         for k in ("_pre_q", "_grasp_q", "_u_open"):
             a.__dict__.pop(k, None)
-    seconds["total"] = time.perf_counter() - t_all
+    clock.stop()
     from pydrake.common.yaml import yaml_dump_typed
 
     scenario_record = {
@@ -300,8 +290,9 @@ def pick(
         ],
         found,
         picked is not None,
-        seconds,
+        clock.wall,
         picked,
+        clock.cpu,
     )
     result.html = html
     return result

@@ -3,9 +3,39 @@
 
 from __future__ import annotations
 
+import resource
+import time
 from dataclasses import asdict, dataclass, field
 
 STAGES = ("scene", "perception", "loops", "hypotheses", "reachability", "planning", "execution")
+
+
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its finished child processes (a
+    worker pool counts once it is joined, as the hand pipeline's is when its stage ends)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+class StageClock:
+    """Wall and CPU seconds per stage: ``lap(stage)`` adds the time since the previous lap (or
+    the clock's start) to ``stage``; ``wall`` and ``cpu`` map every stage of ``STAGES`` and,
+    after ``stop``, "total"."""
+
+    def __init__(self):
+        self.wall = {s: 0.0 for s in STAGES}
+        self.cpu = {s: 0.0 for s in STAGES}
+        self._start = self._mark = (time.perf_counter(), cpu_seconds())
+
+    def lap(self, stage: str) -> None:
+        now = (time.perf_counter(), cpu_seconds())
+        self.wall[stage] += now[0] - self._mark[0]
+        self.cpu[stage] += now[1] - self._mark[1]
+        self._mark = now
+
+    def stop(self) -> None:
+        self.wall["total"] = time.perf_counter() - self._start[0]
+        self.cpu["total"] = cpu_seconds() - self._start[1]
 
 
 @dataclass
@@ -38,7 +68,8 @@ class Attempt:
 
 @dataclass
 class PickResult:
-    """Everything one pick did (JSON via ``to_dict``)."""
+    """Everything one pick did (JSON via ``to_dict``): seconds and cpu_seconds per stage and
+    in total (wall; CPU of the process and its joined workers, ``StageClock``)."""
 
     object: str
     scenario: dict
@@ -51,6 +82,7 @@ class PickResult:
     success: bool
     seconds: dict
     picked: int | None = None
+    cpu_seconds: dict = field(default_factory=dict)
 
     def counts(self) -> dict:
         a = self.attempts
@@ -83,5 +115,6 @@ class PickResult:
             "picked": self.picked,
             "summary": self.counts(),
             "seconds": self.seconds,
+            "cpu_seconds": self.cpu_seconds,
             "attempts": [a.to_dict() for a in self.attempts],
         }

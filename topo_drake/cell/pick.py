@@ -115,7 +115,7 @@ def pick(
     physics = physics or CellPhysics()
     hand = get_hand(sc.hand)
     clock = StageClock()
-    bar = _Bar(progress, 4 + int(attempts))
+    bar = _Bar(progress, 2 + int(attempts))  # perception, hypotheses, each execution
     bar.stage("scene")
     name, mesh = load_object_mesh(object_name, scale)
     vhacd = load_scenario(sc.hand_scenario).object.vhacd.to_kwargs()

@@ -19,8 +19,8 @@ Two rules (``StopRule.kind``, names in ``STOP_RULES``, the first the default):
 
 With 100 iterations the converged rule links as often as the paper's (``benchmarks/grasp.py
 --rules``, seed 0, GLI >= 1.0 in 208 of 396 hypotheses over the five objects against 211;
-a 30-iteration window stops a slowly winding run early and links 199) in 0.7-0.9x the
-control iterations.
+a 30-iteration window stops a slowly winding run early and links 199) in 0.70-0.96x the
+control iterations and 0.80-0.95x the CPU time.
 
 Both also stop after ``stuck_iterations`` consecutive unusable controller steps and at
 ``max_iterations``.

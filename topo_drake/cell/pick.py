@@ -28,7 +28,7 @@ import numpy as np
 from topo_drake.cell.attempt import plan_attempt
 from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
 from topo_drake.cell.grasps import load_object_mesh, same_grasp, slab_mesh, table_slab
-from topo_drake.cell.perception import render_views, segment_object, subsample, view_points
+from topo_drake.cell.perception import perceive
 from topo_drake.cell.reach import PlanningModel, not_reached, rank_for_arm, reach_one, workspace
 from topo_drake.cell.results import PickResult, StageClock
 from topo_drake.cell.scenario import load_cell_scenario
@@ -125,11 +125,7 @@ def pick(
     context = station.diagram.CreateDefaultContext()
     clock.lap("scene")
     bar.stage("perception")
-    rendered = render_views(station, context, int(views))
-    raw, names = np.vstack([view_points(v) for v in rendered]), [v.name for v in rendered]
-    seen = segment_object(raw, sc.perception, seed)
-    seen.views = names
-    points = subsample(seen.points, sc.perception.points, seed)
+    rendered, seen, points = perceive(station, context, sc.perception, int(views), seed)
     clock.lap("perception")
     bar.step()
     shoulder, radius = workspace(
@@ -275,7 +271,7 @@ def pick(
         name,
         scenario_record,
         int(seed),
-        names,
+        seen.views,
         pose_to_list(X_WO),
         seen.to_dict(),
         [

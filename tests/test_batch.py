@@ -125,8 +125,9 @@ def test_local_batch_writes_the_dataset(reference, inputs):
         assert r["start_poses"] == int(np.sum(np.array(hyps["object_id"].to_pylist()) == r["object_id"])) > 0
         assert r["hypotheses"] + r["rejected"] == r["start_poses"]
         assert len(r["input_sha256"]) == 64 and r["version"]
-    # progress lines (stderr is not a terminal) with throughput and the time left
-    lines = [s for s in run.stderr.splitlines() if s.startswith("[")]
+    # progress lines (stderr is not a terminal) with throughput and the time left; Ray's own
+    # log lines (its one-time "Generated new authentication token" notice) start with "[" too
+    lines = [s for s in run.stderr.splitlines() if re.match(r"\[\d+/\d+\] ", s)]
     assert len(lines) == 4 and all("hypotheses/min" in s and "left" in s for s in lines)
     assert re.search(r"batch: 4 runs \(1 failed, 3 ok; 0 already done\), \d+ hypotheses", run.stdout)
 

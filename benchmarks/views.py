@@ -17,7 +17,7 @@ intrinsics. Only the perception runs, about 2 s per seed and camera, so many see
 often one view can see the hole at all: the pick's one-view success is bounded by the
 "hole kept" share.
 
-Usage: python benchmarks/views.py [--object cup] [--seeds 10-39]
+Usage: python benchmarks/views.py [--object cup] [--scale 1] [--seeds 10-39]
        [--cameras "camera_far;camera_right;camera_left;1.35,0,0.45"] [--json PATH]
 """
 
@@ -86,6 +86,7 @@ def _seeds(text: str) -> list[int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--object", default="cup")
+    ap.add_argument("--scale", type=float, default=1.0, help="scale of the object's mesh")
     ap.add_argument("--seeds", default="10-39")
     ap.add_argument("--cameras", default="camera_far;camera_right;camera_left", help="semicolon list")
     ap.add_argument("--target", default="0.615,0,0.05", help="x,y,z (m) the x,y,z cameras look at")
@@ -107,10 +108,10 @@ def main() -> None:
 
     sc = load_cell_scenario("cell")
     hand, physics = get_hand(sc.hand), CellPhysics()
-    name, mesh = load_object_mesh(args.object, 1.0)
+    name, mesh = load_object_mesh(args.object, args.scale)
     vhacd = load_scenario(sc.hand_scenario).object.vhacd.to_kwargs()
     pieces = convex_decomposition(mesh, {**vhacd, "maxConvexHulls": physics.object_hulls}).pieces
-    curves = [np.asarray(c) for c in hole_curves(name)]
+    curves = [np.asarray(c) * args.scale for c in hole_curves(name)]
     target = [float(v) for v in args.target.split(",")]
     seeds = _seeds(args.seeds)
     kinds = ("hole kept", "hole set aside", "rim only", "no loop")
@@ -134,7 +135,7 @@ def main() -> None:
             records.append({"camera": spec, "seed": seed, "view": kind})
         rows.append({"camera": spec, "seeds": len(seeds), **counts})
         print(json.dumps(rows[-1]), flush=True)
-    print(f"{name}, seeds {args.seeds}, one camera each (load {os.getloadavg()[0]:.1f})")
+    print(f"{name} x{args.scale:g}, seeds {args.seeds}, one camera each (load {os.getloadavg()[0]:.1f})")
     print(format_table(rows))
     if args.json:
         from topo_drake.report import write_json

@@ -347,6 +347,30 @@ def test_perceived_cloud_is_on_the_mesh_in_the_world_frame(seen_cup):
     assert d.max() < 0.002
 
 
+def test_perceive_hands_the_loops_stage_its_points_per_view(scenario):
+    """Fused views cover more of the object: the loops stage gets ``points`` per view, a
+    seeded subset of the segmented cloud of exactly the cameras used."""
+    from topo_drake.cell.perception import perceive
+    from topo_drake.cell.station import build_station, place_object
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.objects import get_mesh
+
+    mesh = get_mesh("cup")
+    X_WO = place_object(mesh, 0, scenario.placement)
+    station = build_station(scenario, mesh, convex_decomposition(mesh).pieces, X_WO, cameras=3)
+    context = station.diagram.CreateDefaultContext()
+    n = scenario.perception.points
+    for views in (1, 3):
+        rendered, seen, points = perceive(station, context, scenario.perception, views, seed=0)
+        assert seen.views == [c.name for c in scenario.cameras[:views]] == [v.name for v in rendered]
+        assert len(seen.points) > n * views and len(points) == n * views
+        assert np.all(
+            np.isin(points.view([("", points.dtype)] * 3), seen.points.view([("", points.dtype)] * 3))
+        )
+    again = perceive(station, context, scenario.perception, 3, seed=0)[2]
+    np.testing.assert_array_equal(again, points)
+
+
 def test_the_cups_rim_seen_from_one_side_is_set_aside_and_its_handle_kept(seen_cup, scenario):
     """Seed 3's view looks into the cup's mouth: the loops stage finds the rim (a persistent loop
     of the seen surface, which the threading-curve oracle says links no hole of the cup), and

@@ -347,9 +347,9 @@ def test_perceived_cloud_is_on_the_mesh_in_the_world_frame(seen_cup):
     assert d.max() < 0.002
 
 
-def test_perceive_hands_the_loops_stage_its_points_per_view(scenario):
-    """Fused views cover more of the object: the loops stage gets ``points`` per view, a
-    seeded subset of the segmented cloud of exactly the cameras used."""
+def test_perceive_hands_the_loops_stage_a_seeded_subset_of_the_views_used(scenario):
+    """The loops stage gets ``points``, a seeded subset of the segmented cloud fused from
+    exactly the cameras used."""
     from topo_drake.cell.perception import perceive
     from topo_drake.cell.station import build_station, place_object
     from topo_drake.collision import convex_decomposition
@@ -363,7 +363,7 @@ def test_perceive_hands_the_loops_stage_its_points_per_view(scenario):
     for views in (1, 3):
         rendered, seen, points = perceive(station, context, scenario.perception, views, seed=0)
         assert seen.views == [c.name for c in scenario.cameras[:views]] == [v.name for v in rendered]
-        assert len(seen.points) > n * views and len(points) == n * views
+        assert len(seen.points) > n * views and len(points) == n
         assert np.all(
             np.isin(points.view([("", points.dtype)] * 3), seen.points.view([("", points.dtype)] * 3))
         )

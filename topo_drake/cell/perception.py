@@ -154,8 +154,7 @@ def segment_object(points, settings, seed: int = 0) -> Perceived:
 def perceive(station, context, settings, views: int, seed: int = 0):
     """The pick's perception on a built station: the depth views of its first ``views``
     cameras (``render_views``), the segmented object (``segment_object``, fused over the
-    views) and the seeded subset of ``settings.points`` points per view that the loops stage
-    gets (``Perception.points``).
+    views) and the seeded subset of ``settings.points`` points the loops stage gets.
 
     Returns (views, perceived, points (n,3) world m). Raises PointCloudError as
     ``segment_object``.
@@ -163,7 +162,7 @@ def perceive(station, context, settings, views: int, seed: int = 0):
     rendered = render_views(station, context, int(views))
     seen = segment_object(np.vstack([view_points(v) for v in rendered]), settings, seed)
     seen.views = [v.name for v in rendered]
-    return rendered, seen, subsample(seen.points, settings.points * len(rendered), seed)
+    return rendered, seen, subsample(seen.points, settings.points, seed)
 
 
 def subsample(points, n: int, seed: int) -> np.ndarray:

@@ -44,9 +44,8 @@ class Perception:
     crop_lo, crop_hi: (3,) workspace box (m, world); plane_distance: RANSAC inlier distance of
     the table plane (m); plane_iterations: RANSAC iterations; above_plane: points closer than
     this to the fitted plane are dropped as well (m); outlier_neighbours, outlier_std: open3d
-    statistical outlier removal; points: per view fused, the cloud handed to the loops stage
-    is a seeded random subset of ``points`` times the number of views (all points when
-    fewer): fused views cover more of the object, and a fixed count would thin each part.
+    statistical outlier removal; points: the cloud handed to the loops stage is a seeded
+    random subset of this size (all points when fewer).
     """
 
     crop_lo: list[float] = field(default_factory=lambda: [0.4, -0.4, -0.01])

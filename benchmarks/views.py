@@ -9,7 +9,8 @@ into the object's frame and checked against the object's holes by the threading-
 - hole kept: some loop threads a hole and the see-through test keeps it (a pick can go on);
 - hole set aside: a loop threads a hole, but no loop that does is kept;
 - rim only: loops, none through a hole (for the cup: the rim of its mouth);
-- no loop: the loops stage reports none (no solid regime, or no persistent class).
+- no loop: the loops stage reports none (no solid regime, or no persistent class), or the
+  view shows no object above the table.
 
 Cameras: the cell scenario's by name, or ``x,y,z`` (m, world): a camera at that point looking at
 the middle of the placement region (``--target``), with the scenario's first camera's

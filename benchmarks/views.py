@@ -121,10 +121,15 @@ def main() -> None:
         scenario = copy.deepcopy(sc)
         scenario.cameras = [camera_config(sc, spec, target)]
         counts = dict.fromkeys(kinds, 0)
+        # one station per camera; each seed only moves the object (a free body) in the context
+        station = build_station(
+            scenario, mesh, pieces, place_object(mesh, seeds[0], scenario.placement), physics, cameras=1
+        )
+        context = station.diagram.CreateDefaultContext()
+        plant_context = station.plant.GetMyMutableContextFromRoot(context)
         for seed in seeds:
             X_WO = place_object(mesh, seed, scenario.placement)
-            station = build_station(scenario, mesh, pieces, X_WO, physics, cameras=1)
-            context = station.diagram.CreateDefaultContext()
+            station.plant.SetFreeBodyPose(plant_context, station.object_body, X_WO)
             try:
                 rendered, seen, points = perceive(station, context, scenario.perception, 1, seed)
                 loops = find_loops(points, seed=seed, hand_min_diameter=hand.min_loop_diameter)

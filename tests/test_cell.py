@@ -350,6 +350,8 @@ def test_perceived_cloud_is_on_the_mesh_in_the_world_frame(seen_cup):
 def test_perceive_hands_the_loops_stage_a_seeded_subset_of_the_views_used(scenario):
     """The loops stage gets ``points``, a seeded subset of the segmented cloud fused from
     exactly the cameras used."""
+    from scipy.spatial import cKDTree
+
     from topo_drake.cell.perception import perceive
     from topo_drake.cell.station import build_station, place_object
     from topo_drake.collision import convex_decomposition
@@ -364,9 +366,7 @@ def test_perceive_hands_the_loops_stage_a_seeded_subset_of_the_views_used(scenar
         rendered, seen, points = perceive(station, context, scenario.perception, views, seed=0)
         assert seen.views == [c.name for c in scenario.cameras[:views]] == [v.name for v in rendered]
         assert len(seen.points) > n * views and len(points) == n
-        assert np.all(
-            np.isin(points.view([("", points.dtype)] * 3), seen.points.view([("", points.dtype)] * 3))
-        )
+        assert cKDTree(seen.points).query(points)[0].max() == 0.0  # every point is a seen one
     again = perceive(station, context, scenario.perception, 3, seed=0)[2]
     np.testing.assert_array_equal(again, points)
 

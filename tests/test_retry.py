@@ -215,3 +215,43 @@ def test_a_stalled_run_hands_over_on_the_same_trajectory(cup):
         k for k in range(h, len(w)) if np.max(w[k] - w[k - h]) < gain and np.max(w[k]) < HANDOVER.winding
     )
     assert k == short.iterations
+
+
+def _u_curve(depth_of_bar: float):
+    """A parallel gripper's control curve (tip, root, palm, root, tip: fingers 80 mm long,
+    40 mm apart) in the plane z = 0, and a loop whose straight 2 m bar runs along z through
+    the curve's plane ``depth_of_bar`` m beyond the palm, midway between the fingers (the rest
+    of the loop far away: a 2 m square)."""
+    a, length = 0.02, 0.08
+    curve = np.array([[-a, length, 0], [-a, 0, 0], [0, 0, 0], [a, 0, 0], [a, length, 0]], dtype=float)
+    y = depth_of_bar
+    loop = np.array([[0, y, -1], [0, y, 1], [0, y + 2, 1], [0, y + 2, -1]], dtype=float)
+    return curve, loop
+
+
+@pytest.mark.parametrize("depth", [0.01, 0.04, 0.07, 0.078])
+def test_the_open_curve_tells_a_bar_deep_in_the_fingers_from_one_at_their_tips(depth):
+    """Closed across the fingertips, the curve links the loop once wherever the bar lies
+    between the fingers; the open curve's Gauss linking is the angle it sweeps about the bar
+    over 2 pi: 2 pi less the angle the fingertip gap subtends, 2 atan(a / (L - d)) (the bar
+    2 m long, so nearly a line: within 0.01). The retry counts only the deep ones as linked."""
+    from topo_drake.hypotheses import linking_scores
+    from topo_drake.retry import DEEP_LINKING, linked
+
+    curve, loop = _u_curve(depth)
+    closed = linking_scores([curve], loop, closed=True)[0]
+    open_ = linking_scores([curve], loop)[0]
+    sweep = (2 * np.pi - 2 * np.arctan(0.02 / (0.08 - depth))) / (2 * np.pi)
+    assert abs(closed) == 1.0
+    assert abs(abs(open_) - sweep) < 0.01
+    outcome = {"max_gauss_linking": abs(closed), "gauss_linking_open": [abs(open_)]}
+    assert linked(outcome) == (sweep >= DEEP_LINKING)
+    assert linked(outcome) == (depth <= 0.05)  # near the tips: 0.5-0.65 turns, not a cage
+
+
+def test_a_hand_without_closed_curves_links_by_its_gauss_linking_alone():
+    from topo_drake.retry import linked
+
+    assert linked({"max_gauss_linking": 1.0, "gauss_linking_open": []})
+    assert not linked({"max_gauss_linking": 0.9, "gauss_linking_open": []})
+    assert not linked({"max_gauss_linking": 0.9, "gauss_linking_open": [0.99]})

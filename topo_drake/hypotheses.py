@@ -38,7 +38,11 @@ class GraspHypothesis:
     target loop (``topo_drake.smoothing``; NaN when its smoothing was not kept);
     reference_penetration: the depth (m) of the final hand's deepest point inside the
     object's full mesh when the grasp was planned from a view of it
-    (``topo_drake.verify.reference``; None otherwise).
+    (``topo_drake.verify.reference``; None otherwise); gauss_linking_open (l,): for a hand
+    whose curves are scored closed (``Hand.closed_curves``), each curve's Gauss linking with
+    the loop as the open curve it is (without the segment across the fingertips): near 1
+    when the bar lies inside the fingers and palm, about 0.5 when the link runs through the
+    gap between the fingertips (empty for other hands).
     """
 
     loop: int
@@ -73,6 +77,7 @@ class GraspHypothesis:
     tries_gauss_linking: list = field(default_factory=list)
     gauss_linking_smoothed: float = float("nan")
     reference_penetration: float | None = None
+    gauss_linking_open: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -224,9 +229,11 @@ def control_and_score(system, loop_vertices, target, q, stop_rule, w0, handover=
     pose, u = system.scene.pose_u_from(grasp.q)
     system.set_q(grasp.q)
     curves = system.scene.control_curves()
-    gli = linking_scores(curves, loop_vertices, system.hand.closed_curves)
+    closed = system.hand.closed_curves
+    gli = linking_scores(curves, loop_vertices, closed)
     sd = system.signed_distance(grasp.q, REPORT_DISTANCE)
     return {
+        "gauss_linking_open": [float(g) for g in linking_scores(curves, loop_vertices)] if closed else [],
         "pose": pose_to_list(pose),
         "u": [float(x) for x in u],
         "control_curves": [c.tolist() for c in curves],

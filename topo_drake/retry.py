@@ -5,9 +5,11 @@ fingers press on the bar (the collision term c about 1) with the windings at 0.6
 below the one turn a cage needs, and the stop rule ends the run there. Which starts end in
 such a minimum depends sensitively on the start: on the built-in cup (seed 0) the same
 segment links from 50 cm and not from 15 cm on the same line, or the other way round.
-So where a hypothesis's GLI with its loop is below ``GLI_LINKED``, ``retry_unlinked`` runs the
-controller again from the next start of ``retry_starts``, up to ``tries`` runs in all, and
-keeps the first run that links, else the run with the largest GLI. The hypothesis records
+So where a hypothesis does not link (``linked``: its GLI with its loop is below ``GLI_LINKED``,
+or, for a parallel gripper, the bar lies at its fingertips: ``DEEP_LINKING``),
+``retry_unlinked`` runs the controller again from the next start of ``retry_starts``, up to
+``tries`` runs in all, and keeps the first run that links, else the run with the largest GLI
+(then the largest open-curve GLI). The hypothesis records
 ``tries`` (runs made), ``tries_gauss_linking`` (each run's GLI, in order) and, when a retry
 is kept, ``approach_goal_q``: the plant positions that run started from.
 
@@ -48,6 +50,13 @@ from topo_drake.control.stop_rule import Handover
 DEFAULT_TRIES = 4
 #: When a run that a retry follows stops early (see the module doc).
 HANDOVER = Handover(window=50, winding=0.6)
+#: A closed curve (a parallel gripper's finger-palm-finger, closed across the fingertips) links
+#: a loop by the integer linking number whether the bar lies deep between the fingers or at
+#: the gap across their tips; only the first is a cage (at the tips the bar slides out of the
+#: fingers). The open curve's Gauss linking tells them apart: on the real YCB mug with the WSG
+#: (one view, seed 0) the two linked runs at 0.99 are cages and the four at 0.40-0.65 escape.
+#: A run of such a hand links when its open curve reaches this too.
+DEEP_LINKING = 0.75
 #: Approach modes whose hypotheses are retried (a planner makes any free start reachable).
 RETRY_APPROACHES = ("rrt",)
 
@@ -62,8 +71,18 @@ def check_tries(tries) -> int:
 
 
 def linked(outcome: dict) -> bool:
-    """Whether a run's outcome (``grasp.control_and_score``) links its loop: GLI >= GLI_LINKED."""
-    return bool(outcome["max_gauss_linking"] >= GLI_LINKED)
+    """Whether a run's outcome (``grasp.control_and_score``) links its loop: GLI >= GLI_LINKED
+    and, for a hand whose curves are scored closed, an open-curve GLI of at least
+    ``DEEP_LINKING`` (the bar inside the fingers and palm, see there)."""
+    if outcome["max_gauss_linking"] < GLI_LINKED:
+        return False
+    open_gli = outcome.get("gauss_linking_open") or []
+    return not open_gli or max(open_gli) >= DEEP_LINKING
+
+
+def _merit(outcome: dict) -> tuple:
+    """The order in which retry keeps runs: linked first, then GLI, then the open-curve GLI."""
+    return (linked(outcome), outcome["max_gauss_linking"], max(outcome.get("gauss_linking_open") or [0.0]))
 
 
 def retry_starts(system, target, q0, checker):
@@ -137,7 +156,7 @@ def retry_unlinked(system, target, hyp, q_first, first: dict, attempt, tries: in
             continue
         outcome = attempt(q, len(glis) + 1 < tries)
         glis.append(outcome["max_gauss_linking"])
-        if outcome["max_gauss_linking"] > best["max_gauss_linking"]:
+        if _merit(outcome) > _merit(best):
             best, path_of_best, q_of_best = outcome, plan, q
         if linked(outcome):
             break

@@ -1,4 +1,4 @@
-"""Ranking of hypotheses (verdicts, then GLI, then clearance), ``--top K`` and the summary's
+"""Ranking of hypotheses (verdicts, then GLI, then a gripper's open-curve GLI, then clearance), ``--top K`` and the summary's
 best grasp: the order on constructed hypotheses whose right order is known, and the command
 line keeping the K best of a real run."""
 
@@ -35,6 +35,22 @@ def test_unverified_hypotheses_rank_by_gli_then_clearance():
     assert [h["rank"] for h in ranked] == [1, 2, 3, 4, 5]
     assert [h["name"] for h in hyps] == ["a", "b", "c", "d", "e"]  # the input list is not reordered
     assert best_hypothesis(hyps)["name"] == "c"
+
+
+def test_a_gripper_with_the_bar_deep_between_its_fingers_ranks_before_one_with_it_at_the_tips():
+    """Closed curves link by an integer, so two gripper grasps tie on GLI 1; the open curve's
+    GLI (near 1: the bar inside the fingers and palm; about 0.5: at the gap across the tips)
+    comes next, before the clearance; a hand without closed curves has none and keeps the
+    clearance order; verdicts still come first."""
+    deep = {**_hyp("deep", 1.0, clearance=-0.001), "gauss_linking_open": [0.99]}
+    tips = {**_hyp("tips", 1.0, clearance=0.002), "gauss_linking_open": [0.5]}
+    open_hand = _hyp("barrett", 1.0, clearance=0.001)
+    assert [h["name"] for h in rank_hypotheses([tips, deep])] == ["deep", "tips"]
+    assert math.isnan(hypothesis_score(open_hand)["open_gli"])
+    assert [h["name"] for h in rank_hypotheses([_hyp("x", 1.0, -0.001), open_hand])] == ["barrett", "x"]
+    caged_tips = {**_hyp("caged tips", 1.0, caged=True), "gauss_linking_open": [0.5]}
+    deep_escapes = {**_hyp("deep, escapes", 1.0, caged=False), "gauss_linking_open": [0.99]}
+    assert [h["name"] for h in rank_hypotheses([deep_escapes, caged_tips])] == ["caged tips", "deep, escapes"]
 
 
 def test_verdicts_come_before_gli():

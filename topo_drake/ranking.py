@@ -6,7 +6,11 @@ A hypothesis's score compares, in this order:
    the grasp friction, then held at the cage friction (a verdict not reached counts as not
    passed, so a verified cage ranks above an unverified hypothesis);
 2. the Gauss linking score ``max_gauss_linking`` (higher first);
-3. the clearance ``min_distance`` (m) between the final hand and the object (higher first:
+3. for a hand whose curves are scored closed (a parallel gripper: its integer linking number
+   is 1 whether the bar lies deep between the fingers or at the gap across their tips), the
+   largest open-curve Gauss linking ``gauss_linking_open`` (higher first: the bar inside the
+   fingers and palm; see ``topo_drake.retry.DEEP_LINKING``);
+4. the clearance ``min_distance`` (m) between the final hand and the object (higher first:
    a hand touching the surface before one that presses into it).
 
 Ties keep the order given (loop, then segment, as Procedure 1 produces them). The functions
@@ -34,7 +38,9 @@ def _finite(x) -> float:
 
 def hypothesis_score(h) -> dict:
     """The score of one hypothesis: {verdict: True/False (None: not verified)} for each of
-    ``RANKED_VERDICTS``, "gli" (max Gauss linking) and "clearance" (min hand-object distance, m)."""
+    ``RANKED_VERDICTS``, "gli" (max Gauss linking), "open_gli" (the largest open-curve Gauss
+    linking of a hand whose curves are scored closed, NaN for other hands) and "clearance"
+    (min hand-object distance, m)."""
     verification = _get(h, "verification") or {}
     score = dict.fromkeys(RANKED_VERDICTS)
     if verification:
@@ -42,15 +48,19 @@ def hypothesis_score(h) -> dict:
 
         score.update({k: bool(v) for k, v in verdicts(verification).items() if k in score})
     score["gli"] = float(_get(h, "max_gauss_linking", math.nan))
+    open_gli = _get(h, "gauss_linking_open") or []
+    score["open_gli"] = float(max(open_gli)) if len(open_gli) else math.nan
     score["clearance"] = float(_get(h, "min_distance", math.nan))
     return score
 
 
 def score_key(score: dict) -> tuple:
-    """Sort key of a score, smaller is better (verdicts, then GLI, then clearance)."""
+    """Sort key of a score, smaller is better (verdicts, then GLI, then the open-curve GLI,
+    then clearance)."""
     return (
         *(-int(bool(score[k])) for k in RANKED_VERDICTS),
         -_finite(score["gli"]),
+        -_finite(score["open_gli"]),
         -_finite(score["clearance"]),
     )
 

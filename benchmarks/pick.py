@@ -15,7 +15,7 @@ Targets (seeds 0-9): cup >= 8/10, double torus and scissors >= 7/10, the YCB mug
 >= 7/10.
 
 Usage: python benchmarks/pick.py [--objects cup,double_torus,scissors,ycb_mug@2.5]
-       [--seeds 0-9] [--views 1] [--attempts 3] [--workers 2] [--json PATH]
+       [--seeds 0-9] [--views 1] [--attempts 3] [--workers 2] [--hand barrett|wsg] [--json PATH]
 """
 
 from __future__ import annotations
@@ -64,10 +64,14 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=1)
     ap.add_argument("--attempts", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--hand", default=None, help="the hand on the arm (its shipped cell scenario; default barrett)"
+    )
     ap.add_argument("--json", default=None, help="write every pick's summary here")
     args = ap.parse_args()
 
     from topo_drake.cell.pick import pick
+    from topo_drake.cell.scenario import cell_scenario_for
     from topo_drake.cell.results import STAGES, cpu_seconds
     from topo_drake.errors import TopoDrakeError
     from topo_drake.report import format_table
@@ -84,6 +88,7 @@ def main() -> None:
             try:
                 r = pick(
                     name,
+                    scenario=cell_scenario_for(args.hand, None),
                     seed=seed,
                     views=args.views,
                     attempts=args.attempts,

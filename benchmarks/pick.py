@@ -71,8 +71,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from topo_drake.cell.pick import pick
-    from topo_drake.cell.scenario import cell_scenario_for
     from topo_drake.cell.results import STAGES, cpu_seconds
+    from topo_drake.cell.scenario import cell_scenario_for
     from topo_drake.errors import TopoDrakeError
     from topo_drake.report import format_table
 

@@ -49,12 +49,34 @@ CHILD_NAME = "scenario"
 CELL_PREFIX = "cell"
 
 
+def _reference_vhacd() -> VhacdParams:
+    return VhacdParams(
+        maxConvexHulls=REFERENCE_HULLS, minimumVolumePercentErrorAllowed=REFERENCE_VOLUME_ERROR
+    )
+
+
+#: V-HACD of the full mesh that grasps planned from a view are verified against: finer than
+#: the planner's pieces. On the YCB mug the planner's 64 hulls (0.5 % volume error) stand out of
+#: the scan by a median 2.6 mm (up to 6.0 mm) at real size and 2.5 times that at 2.5x, so final
+#: hands that touch the scan without entering it start the escape search inside the pieces
+#: (9 of the 27 rrt hypotheses at 2.5x, 2-8 mm); 256 hulls at 0.1 % stand out by a median
+#: 0.9 mm (up to 4.9 mm) and every such start is free.
+REFERENCE_HULLS = 256
+REFERENCE_VOLUME_ERROR = 0.1
+
+
 @dataclass
 class ObjectCollision:
     """The object's collision geometry: V-HACD convex pieces (a Drake Mesh would act as its
-    convex hull and fill the holes the hand grasps through)."""
+    convex hull and fill the holes the hand grasps through).
+
+    vhacd: the pieces the hand is planned and controlled against (and verified against when
+    it was planned against the same mesh); reference_vhacd: the pieces of the object's full
+    mesh that the escape search and hold tests use for grasps planned from a view of it
+    (``topo_drake.verify.reference``)."""
 
     vhacd: VhacdParams = field(default_factory=VhacdParams)
+    reference_vhacd: VhacdParams = field(default_factory=_reference_vhacd)
 
 
 @dataclass

@@ -5,7 +5,9 @@ surface and the view's shadow (``topo_drake.shadow``). When the object's full me
 (a built-in object, a mesh file, the YCB scan), each final hand is measured against it
 (``topo_drake.penetration``: the deepest point of the hand's collision shapes inside the
 mesh), and the escape search and hold tests run against that mesh, its own convex pieces and
-its mass, since that is the object a robot would hold.
+its mass, since that is the object a robot would hold. Those pieces are finer than the
+planner's (``Scenario.object.reference_vhacd``): a hand planned from a view ends touching the
+object, and coarse pieces that stand out of the mesh by millimetres would put it inside them.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ def check_against_reference(
     Sets each hypothesis's ``reference_penetration`` (m; not with ``penetration`` False, for
     an open surface such as a view's) and, with ``options``
     (``VerifyOptions``), its ``verification`` against the mesh's convex pieces (V-HACD with the
-    scenario's parameters) over ``workers`` processes.
+    scenario's ``object.reference_vhacd``, finer than the planner's pieces) over ``workers``
+    processes.
 
     Args:
         hypotheses: list of ``GraspHypothesis`` (accepted, with pose and u).
@@ -43,7 +46,7 @@ def check_against_reference(
         from topo_drake.collision import convex_decomposition
         from topo_drake.verify.verifier import verify_hypotheses
 
-        pieces = convex_decomposition(reference_mesh, scenario.object.vhacd)
+        pieces = convex_decomposition(reference_mesh, scenario.object.reference_vhacd)
         found = verify_hypotheses(hypotheses, reference_mesh, pieces, scenario, options, workers, progress)
         for h, v in zip(hypotheses, found):
             h.verification = v

@@ -741,3 +741,10 @@ def test_wsg_pick_lifts_the_cup_with_the_planned_pinch(tmp_path):
     assert best["lifted"] and best["execution"]["lift"] >= 0.15 and best["execution"]["in_hand"]
     assert best["max_gauss_linking"] == 1.0
     assert 0.0 < best["u"][0] < get_hand("wsg").approach_open[0] - 0.005
+    # ties on GLI go to the bar deeper between the fingers: among equal GLIs the recorded
+    # open-curve GLI never rises down the arm's ranking
+    ranked = sorted(data["attempts"], key=lambda a: a["rank"])
+    assert all(len(a["gauss_linking_open"]) == 1 for a in ranked)
+    for a, b in zip(ranked, ranked[1:]):
+        if a["max_gauss_linking"] == b["max_gauss_linking"]:
+            assert a["gauss_linking_open"][0] >= b["gauss_linking_open"][0]

@@ -314,6 +314,7 @@ def reach_one(model: PlanningModel, h, rank: int, hand, settings, rng):
     from topo_drake.poses import as_pose
 
     a = Attempt(rank, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
+    a.gauss_linking_open = list(h.gauss_linking_open)
     a.reached = True
     X_grasp = as_pose(h.pose)
     u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
@@ -343,6 +344,7 @@ def not_reached(h, rank: int, reason: str):
     from topo_drake.cell.results import Attempt
 
     a = Attempt(rank, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
+    a.gauss_linking_open = list(h.gauss_linking_open)
     a.reason = reason
     return a
 

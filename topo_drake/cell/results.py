@@ -40,10 +40,12 @@ class StageClock:
 
 @dataclass
 class Attempt:
-    """One hand hypothesis in the cell: its rank (by max Gauss linking), the hand pipeline's
-    loop, segment, palm pose and u, and what each stage made of it. reached: IK was tried
-    (the pick stops reaching hypotheses once one lifts the object or its attempts are
-    executed; the rest keep reached False and say so in ``reason``)."""
+    """One hand hypothesis in the cell: its rank (by max Gauss linking, ties in the hand
+    pipeline's ranking), the hand pipeline's loop, segment, palm pose and u, and what each
+    stage made of it. reached: IK was tried (the pick stops reaching hypotheses once one lifts
+    the object or its attempts are executed; the rest keep reached False and say so in
+    ``reason``). gauss_linking_open: the hypothesis's open-curve Gauss linking (a hand whose
+    curves are scored closed, the gripper; empty for other hands)."""
 
     rank: int
     loop: int
@@ -61,6 +63,7 @@ class Attempt:
     executed: bool = False
     execution: dict = field(default_factory=dict)
     lifted: bool = False
+    gauss_linking_open: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -94,12 +94,11 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="write every seed's verdict here")
     args = ap.parse_args()
 
-    from topo_drake.cell.grasps import load_object_mesh
+    from topo_drake.cell.grasps import load_object_mesh, physics_pieces
     from topo_drake.cell.perception import perceive
     from topo_drake.cell.scenario import load_cell_scenario
     from topo_drake.cell.see_through import mark_seen_through
     from topo_drake.cell.station import CellPhysics, build_station, place_object
-    from topo_drake.collision import convex_decomposition
     from topo_drake.errors import TopoDrakeError
     from topo_drake.hands import get_hand
     from topo_drake.holes import hole_curves
@@ -111,7 +110,7 @@ def main() -> None:
     hand, physics = get_hand(sc.hand), CellPhysics()
     name, mesh = load_object_mesh(args.object, args.scale)
     vhacd = load_scenario(sc.hand_scenario).object.vhacd.to_kwargs()
-    pieces = convex_decomposition(mesh, {**vhacd, "maxConvexHulls": physics.object_hulls}).pieces
+    pieces = physics_pieces(mesh, vhacd, physics.object_hulls)
     curves = [np.asarray(c) * args.scale for c in hole_curves(name)]
     target = [float(v) for v in args.target.split(",")]
     seeds = _seeds(args.seeds)

@@ -27,6 +27,15 @@ def table_slab(points, plane, margin: float = 0.15, thickness: float = 0.03, rai
     )
 
 
+def physics_pieces(mesh, vhacd: dict, hulls: int) -> list:
+    """The object's convex pieces (list of (n_i,3) arrays) in the cell's physics: V-HACD of
+    ``mesh`` with the hand scenario's parameters ``vhacd`` (``to_kwargs``) but ``hulls``
+    hulls (``CellPhysics.object_hulls``)."""
+    from topo_drake.collision import convex_decomposition
+
+    return convex_decomposition(mesh, {**vhacd, "maxConvexHulls": hulls}).pieces
+
+
 def slab_mesh(vertices):
     import trimesh
 

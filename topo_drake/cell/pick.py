@@ -27,7 +27,7 @@ import numpy as np
 
 from topo_drake.cell.attempt import plan_attempt
 from topo_drake.cell.execute import PickPlan, execute_pick, hand_permutation
-from topo_drake.cell.grasps import load_object_mesh, same_grasp, slab_mesh, table_slab
+from topo_drake.cell.grasps import load_object_mesh, physics_pieces, same_grasp, slab_mesh, table_slab
 from topo_drake.cell.perception import perceive
 from topo_drake.cell.reach import PlanningModel, not_reached, rank_for_arm, reach_one, workspace
 from topo_drake.cell.results import PickResult, StageClock
@@ -119,7 +119,7 @@ def pick(
     bar.stage("scene")
     name, mesh = load_object_mesh(object_name, scale)
     vhacd = load_scenario(sc.hand_scenario).object.vhacd.to_kwargs()
-    true_pieces = convex_decomposition(mesh, {**vhacd, "maxConvexHulls": physics.object_hulls}).pieces
+    true_pieces = physics_pieces(mesh, vhacd, physics.object_hulls)
     X_WO = place_object(mesh, seed, sc.placement)
     station = build_station(sc, mesh, true_pieces, X_WO, physics, cameras=int(views))
     context = station.diagram.CreateDefaultContext()

@@ -310,11 +310,9 @@ def reach_one(model: PlanningModel, h, rank: int, hand, settings, rng):
             whichever of them are reached).
     """
     from topo_drake.cell.grasps import open_preshape, pregrasp_pose
-    from topo_drake.cell.results import Attempt
     from topo_drake.poses import as_pose
 
-    a = Attempt(rank, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
-    a.gauss_linking_open = list(h.gauss_linking_open)
+    a = _attempt(h, rank)
     a.reached = True
     X_grasp = as_pose(h.pose)
     u_open = open_preshape(hand, h.u, h.target.get("pre_shape"))
@@ -339,12 +337,24 @@ def reach_one(model: PlanningModel, h, rank: int, hand, settings, rng):
     return a
 
 
-def not_reached(h, rank: int, reason: str):
-    """A hypothesis the pick did not need, as a ``results.Attempt`` with no IK (``reason``)."""
+def _attempt(h, rank: int):
+    """The ``results.Attempt`` of hypothesis h at ``rank``, before any stage ran."""
     from topo_drake.cell.results import Attempt
 
-    a = Attempt(rank, h.loop, h.segment, float(h.max_gauss_linking), list(h.pose), list(h.u))
-    a.gauss_linking_open = list(h.gauss_linking_open)
+    return Attempt(
+        rank,
+        h.loop,
+        h.segment,
+        float(h.max_gauss_linking),
+        list(h.pose),
+        list(h.u),
+        gauss_linking_open=list(h.gauss_linking_open),
+    )
+
+
+def not_reached(h, rank: int, reason: str):
+    """A hypothesis the pick did not need, as a ``results.Attempt`` with no IK (``reason``)."""
+    a = _attempt(h, rank)
     a.reason = reason
     return a
 

@@ -4,6 +4,7 @@ import base64
 import json
 import re
 
+import numpy as np
 import pytest
 
 from topo_drake.cli import main
@@ -107,6 +108,13 @@ def test_verify_writes_every_verdict(capsys, tmp_path):
         assert set(v["hold"]) >= {"held", "firm", "max_displacement", "friction"}
         assert set(v["cage_hold"]) >= {"held", "firm", "max_displacement", "friction"}
         assert v["escape"]["found"] and not v["hold"]["held"] and not v["cage_hold"]["held"]
+        # the way out is recorded: object poses from the torus's centroid to 0.5 m away
+        path = np.asarray(v["escape"]["path"])
+        assert path.ndim == 2 and path.shape[1] == 7 and len(path) >= 2
+        steps = np.linalg.norm(np.diff(path[:, :3], axis=0), axis=1).sum()
+        assert steps == pytest.approx(v["escape"]["path_length"])
+        assert np.linalg.norm(path[-1, :3] - path[0, :3]) >= 0.5
+        assert np.allclose(np.linalg.norm(path[:, 3:], axis=1), 1.0)
         assert v["hold"]["friction"] == 0.5 and v["cage_hold"]["friction"] == 0.05
     s = data["summary"]
     assert s["verified"] == 2 and all(s[k] == 0.0 for k in VERDICTS)

@@ -98,7 +98,8 @@ class Verifier:
 
     def verify(self, hyp) -> dict:
         """The ``verification`` dict of one accepted hypothesis (a dict or GraspHypothesis):
-        {"escape": {...}, "hold": {...}, "cage_hold": {...}, "seconds": t}."""
+        {"escape": {...}, "hold": {...}, "cage_hold": {...}, "seconds": t}; the escape's
+        ``path`` is the object's way out ([] when none was found, ``EscapeResult``)."""
         t0 = time.perf_counter()
         o = self.options
         pose, u = _field(hyp, "pose"), np.asarray(_field(hyp, "u"), dtype=np.float64)
@@ -108,7 +109,7 @@ class Verifier:
             shapes = hand_shapes_at(self.scene, pose, u)
             out["escape"] = search_escape(
                 shapes, self.pieces, self.centroid, o.escape_budget, seed, o.planner
-            ).to_dict()
+            ).to_dict(with_path=True)
         if o.hold:
             for key, mu in (("hold", o.settings.friction), ("cage_hold", o.settings.cage_friction)):
                 out[key] = run_hold(self.hold, pose, u, mu, seed=seed).to_dict()

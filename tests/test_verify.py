@@ -146,13 +146,72 @@ def test_sphere_broad_phase_agrees_with_drake(hand_scene, ring):
     assert decided > 50
 
 
-def test_start_penetration_shrinks_the_pieces():
+def test_start_penetration_moves_the_object_out():
+    """A cube 0.5 mm into a plate starts 0.6 mm above it, its shape kept, and escapes."""
     cube = trimesh.creation.box([0.02, 0.02, 0.02])
     plate = [(Box(0.1, 0.1, 0.003), RigidTransform([0, 0, -0.0115 + 0.0005]))]  # 0.5 mm into the cube
     res = search_escape(plate, [cube.vertices], np.zeros(3), budget=5.0)
     assert res.start_penetration == pytest.approx(0.0005, abs=1e-5)
-    assert res.shrunk_by == pytest.approx(0.0006, abs=1e-5)
+    assert res.shrunk_by == 0.0 and res.start_shift == pytest.approx(0.0006, abs=1e-5)
     assert res.found
+    assert np.allclose(res.path[0][:3], [0, 0, 0.0006], atol=1e-5)  # the search began there
+
+
+def test_start_pinched_from_both_sides_shrinks_the_pieces():
+    """Between two plates each 0.5 mm into it no translation frees the cube: it is eroded."""
+    cube = trimesh.creation.box([0.02, 0.02, 0.02])
+    plates = [(Box(0.1, 0.1, 0.003), RigidTransform([0, 0, s * (0.0115 - 0.0005)])) for s in (-1, 1)]
+    res = search_escape(plates, [cube.vertices], np.zeros(3), budget=0.5)
+    assert res.start_penetration == pytest.approx(0.0005, abs=1e-5)
+    assert res.start_shift == 0.0 and res.shrunk_by == pytest.approx(0.0006, abs=1e-5)
+    assert res.status in ("escaped", "no escape found") and res.checks > 1  # it searched
+
+
+def window_box(inner: float, window: float, wall: float = 0.003) -> list:
+    """[(Box, pose)] of a closed box of inner side ``inner`` (m) about the origin whose top
+    wall has a square window of side ``window`` in its middle."""
+    h, t = inner / 2, wall
+    walls = [
+        (Box(inner + 2 * t, inner + 2 * t, t), [0, 0, -h - t / 2]),  # bottom
+        (Box(t, inner + 2 * t, inner), [-h - t / 2, 0, 0]),
+        (Box(t, inner + 2 * t, inner), [h + t / 2, 0, 0]),
+        (Box(inner, t, inner), [0, -h - t / 2, 0]),
+        (Box(inner, t, inner), [0, h + t / 2, 0]),
+    ]
+    side = (inner + 2 * t - window) / 2  # the top wall: four bars round the window
+    off = window / 2 + side / 2
+    walls += [
+        (Box(side, inner + 2 * t, t), [-off, 0, h + t / 2]),
+        (Box(side, inner + 2 * t, t), [off, 0, h + t / 2]),
+        (Box(window, side, t), [0, -off, h + t / 2]),
+        (Box(window, side, t), [0, off, h + t / 2]),
+    ]
+    return [(shape, RigidTransform(np.array(p, dtype=float))) for shape, p in walls]
+
+
+def test_ball_pressed_into_a_box_floor_stays_caged():
+    """A 24 mm ball in a closed box whose only opening is a 23 mm window: caged by
+    construction. The ball starts 1.9 mm into the floor; moved out, it keeps its size and finds
+    no way out."""
+    box = window_box(0.06, 0.023)
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.012)
+    c = np.array([0.0, 0.0, -0.03 + 0.012 - 0.0019])
+    res = search_escape(box, [ball.vertices + c], c, budget=3.0, seed=2)
+    assert res.start_penetration == pytest.approx(0.0019, abs=2e-5)
+    assert res.shrunk_by == 0.0 and res.start_shift == pytest.approx(0.002, abs=3e-5)
+    assert not res.found and res.status == "no escape found"
+
+
+def test_the_eroded_ball_would_escape_the_box():
+    """The control: the same ball eroded by that depth (20 mm) gets out through the window, the
+    false escape that eroding a pressed object instead of moving it out would report."""
+    box = window_box(0.06, 0.023)
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.012)
+    small = erode_piece(ball.vertices, 0.002)
+    c = np.array([0.0, 0.0, -0.03 + 0.0101])
+    res = search_escape(box, [small + c], c, budget=20.0, seed=2)
+    assert res.start_penetration == 0.0 and res.found
+    assert max(p[2] for p in res.path) > 0.03  # through the top wall's window
 
 
 def test_erode_piece_is_exact_on_a_cube():

@@ -27,9 +27,15 @@ the hub keeps it clear, so the search samples only a box around the hand's spher
 found is completed by that line to a centroid 0.5 m (``GOAL_DISTANCE``) from the start: the
 escape the protocol asks for.
 
-Start: where the final grasp penetrates the pieces (the controller allows 1 mm), every piece
-is eroded by the depth plus 0.1 mm (its faces moved inwards; a piece thinner than that
-vanishes) and the result says by how much (``shrunk_by``).
+Start: where the final grasp penetrates the pieces (the controller allows 1 mm; a grasp
+planned from a view may reach up to ``MAX_SHRINK`` into the true object), the object first
+moves out of the hand by the smallest translation that frees it (``separating_shift``: the
+contacts' normals and depths, linearised and re-checked, plus 0.1 mm), at most MAX_SHRINK; the
+result says how far (``start_shift``). Where no such translation frees it (it is pressed from
+opposite sides), every piece is eroded by the depth plus 0.1 mm instead (its faces moved
+inwards; a piece thinner than that vanishes) and the result says by how much (``shrunk_by``).
+The shift keeps the object's shape: erosion thins a bar pinched between two fingers by twice
+the depth, which opens a gap between the bar and the far finger that the grasp does not leave.
 """
 
 from __future__ import annotations
@@ -57,6 +63,7 @@ class EscapeResult:
     """found: the object escaped; seconds: planning time (s); path_length: centroid path
     length (m) of the escape path (nan if none); path: object poses [x, y, z, qw, qx, qy, qz]
     (centroid, object frame) along it; shrunk_by: erosion of the pieces (m, 0 if none);
+    start_shift: how far the object was moved out of the hand before the search (m, 0 if not);
     start_penetration: the deepest hand-piece penetration at the start (m); status: "escaped",
     "no escape found" or "start in collision"; planner; checks: collision checks made;
     cpu_seconds: the process's CPU time of the search (s), which other jobs on the machine
@@ -68,6 +75,7 @@ class EscapeResult:
     path: list = field(default_factory=list)
     shrunk_by: float = 0.0
     start_penetration: float = 0.0
+    start_shift: float = 0.0
     status: str = ""
     planner: str = "rrtconnect"
     checks: int = 0
@@ -81,6 +89,7 @@ class EscapeResult:
             "status": self.status,
             "shrunk_by": self.shrunk_by,
             "start_penetration": self.start_penetration,
+            "start_shift": self.start_shift,
             "planner": self.planner,
             "checks": self.checks,
             "cpu_seconds": self.cpu_seconds,
@@ -153,9 +162,11 @@ class EscapeChecker:
             )
             sg.AssignRole(src, gid, props)
         self.frame = sg.RegisterFrame(src, GeometryFrame("hand"))
+        self._hand_ids = set()
         for k, (shape, X) in enumerate(hand_shapes):
             gid = sg.RegisterGeometry(src, self.frame, GeometryInstance(X, shape, f"hand_{k}"))
             sg.AssignRole(src, gid, props)
+            self._hand_ids.add(gid)
         self.radius = float(max(np.linalg.norm(p - self.centroid, axis=1).max() for p in self.pieces))
         # broad phase: the object's sphere (radius about the centroid) against each primitive's
         # circumsphere and against one sphere around them all; apart means no collision
@@ -225,6 +236,40 @@ class EscapeChecker:
         pairs = qo.ComputePointPairPenetration()
         return float(max((p.depth for p in pairs), default=0.0))
 
+    def separating_shift(self, max_shift: float, margin: float = 1e-4, rounds: int = 6):
+        """The smallest translation t (3,) (m) of the object, from the start in its start
+        orientation, after which it touches the hand nowhere: None when none of length at
+        most ``max_shift`` frees it (the object is pressed from opposite sides).
+
+        Each round takes the penetrating pairs at the current shift, each asking the object to
+        move along its contact normal (away from the hand) by its depth plus ``margin``, and
+        adds the least-norm step that meets them all (a small QP); the pairs are re-computed
+        after the step, so curved contacts converge in a few rounds."""
+        from scipy.optimize import minimize
+
+        q0 = (1.0, 0.0, 0.0, 0.0)
+        t = np.zeros(3)
+        for _ in range(rounds):
+            pairs = self._set(self.centroid + t, q0).ComputePointPairPenetration()
+            if not pairs:
+                return t
+            # nhat_BA_W points from B into A: A moves along it to separate
+            A = np.array([-p.nhat_BA_W if p.id_A in self._hand_ids else p.nhat_BA_W for p in pairs])
+            b = np.array([p.depth + margin for p in pairs])
+            res = minimize(
+                lambda d: 0.5 * d @ d,
+                A.T @ np.linalg.lstsq(A @ A.T, b, rcond=None)[0],
+                jac=lambda d: d,
+                constraints=[{"type": "ineq", "fun": lambda d, A=A, b=b: A @ d - b, "jac": lambda d, A=A: A}],
+                method="SLSQP",
+            )
+            if not res.success or np.any(A @ res.x < b - 1e-7):
+                return None
+            t = t + res.x
+            if np.linalg.norm(t) > max_shift:
+                return None
+        return t if not self._set(self.centroid + t, q0).HasCollisions() else None
+
 
 def hand_shapes_at(scene, pose, u) -> list:
     """[(shape, X_WG)] of the hand's collision primitives with the palm at ``pose`` and the
@@ -259,18 +304,23 @@ def circumradius(shape) -> float:
     raise ParameterError(f"hand primitive {type(shape).__name__} has no bounding radius")
 
 
-def prepare_checker(hand_shapes, pieces, centroid) -> tuple[EscapeChecker, float, float]:
-    """(checker, start penetration (m), erosion (m)): the pieces eroded when the start
-    penetrates the hand by at most MAX_SHRINK."""
+def prepare_checker(hand_shapes, pieces, centroid) -> tuple[EscapeChecker, float, float, np.ndarray]:
+    """(checker, start penetration (m), erosion (m), start shift (3,) m) when the start
+    penetrates the hand by at most MAX_SHRINK: the object moved out of the hand
+    (``EscapeChecker.separating_shift``), else its pieces eroded (see the module doc)."""
     checker = EscapeChecker(hand_shapes, pieces, centroid)
     depth = checker.penetration()
+    none = np.zeros(3)
     if depth <= 0.0 or depth > MAX_SHRINK:
-        return checker, depth, 0.0
+        return checker, depth, 0.0, none
+    shift = checker.separating_shift(MAX_SHRINK, _SHRINK_MARGIN)
+    if shift is not None:
+        return checker, depth, 0.0, shift
     shrink = depth + _SHRINK_MARGIN
     eroded = [e for e in (erode_piece(p, shrink) for p in pieces) if e is not None]
     if not eroded:
-        return checker, depth, 0.0
-    return EscapeChecker(hand_shapes, eroded, centroid), depth, shrink
+        return checker, depth, 0.0, none
+    return EscapeChecker(hand_shapes, eroded, centroid), depth, shrink, none
 
 
 def check_escape_parameters(planner: str, budget: float) -> None:
@@ -307,8 +357,10 @@ def search_escape(
 
     check_escape_parameters(planner, budget)
     t0, cpu0 = time.perf_counter(), time.process_time()
-    c = np.asarray(centroid, dtype=np.float64)
-    checker, depth, shrink = prepare_checker(hand_shapes, pieces, c)
+    checker, depth, shrink, shift = prepare_checker(
+        hand_shapes, pieces, np.asarray(centroid, dtype=np.float64)
+    )
+    c = checker.centroid + shift  # the start: the centroid, moved out of the hand if it was in it
     q0 = np.array([1.0, 0.0, 0.0, 0.0])
 
     def result(found, status, path=()):
@@ -322,12 +374,13 @@ def search_escape(
             time.perf_counter() - t0,
             length,
             [[*map(float, x), *map(float, q)] for x, q in path],
-            shrink,
-            depth,
-            status,
-            planner,
-            checker.checks,
-            time.process_time() - cpu0,
+            shrunk_by=shrink,
+            start_penetration=depth,
+            start_shift=float(np.linalg.norm(shift)),
+            status=status,
+            planner=planner,
+            checks=checker.checks,
+            cpu_seconds=time.process_time() - cpu0,
         )
 
     if not checker.valid(c, q0):

@@ -134,3 +134,20 @@ def test_hold_replay_html(tmp_path):
     blobs = [base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", html)]
     assert any(b"set_animation" in b for b in blobs)  # the recording is inlined
     assert any(b"object_visual" in b for b in blobs)  # with the object in it
+
+
+def test_a_view_is_verified_in_the_reference_pieces():
+    """Grasps planned from a view are verified against the full mesh's finer pieces, as
+    ``grasp --verify`` verifies them; other grasps against the planner's pieces."""
+    from topo_drake.collision import convex_decomposition
+    from topo_drake.scenario import load_scenario
+    from topo_drake.verify.command import load_object
+
+    options = {"input": "torus", "points": 500, "noise": 0.0, "seed": 0, "scale": 1.0, "epsilon": 0.03}
+    parts = load_scenario("barrett").object
+    for view, vhacd in ((None, parts.vhacd), ("0,-0.5,0.1", parts.reference_vhacd)):
+        mesh, dec, _ = load_object({"input_options": {**options, "view": view}})
+        want = convex_decomposition(mesh, vhacd)
+        assert len(dec.pieces) == len(want.pieces)
+        assert all(np.array_equal(a, b) for a, b in zip(dec.pieces, want.pieces))
+    assert parts.reference_vhacd != parts.vhacd

@@ -143,7 +143,12 @@ def read_grasps(path) -> dict:
 
 
 def load_object(data: dict, grasps_path="grasps file"):
-    """(collision mesh, convex decomposition, scenario) of a grasps file's object."""
+    """(collision mesh, convex decomposition, scenario) of a grasps file's object.
+
+    Grasps planned from a view are verified as ``grasp --verify`` verifies them
+    (``verify.reference``): against the object's full mesh when it is known, else the seen
+    surface, in the finer pieces of the scenario's ``object.reference_vhacd``; other grasps
+    against the pieces they were planned with (``object.vhacd``)."""
     from topo_drake.collision import convex_decomposition
     from topo_drake.io import load_points, parse_view
     from topo_drake.scenario import load_scenario, scenario_for
@@ -166,7 +171,12 @@ def load_object(data: dict, grasps_path="grasps file"):
     mesh = cloud.mesh
     if mesh is None:
         mesh = filtered_delaunay(cloud.points, float(o["epsilon"])).boundary_surface()
-    return mesh, convex_decomposition(mesh, load_scenario(scenario).object.vhacd), scenario
+    parts = load_scenario(scenario).object
+    return (
+        mesh,
+        convex_decomposition(mesh, parts.reference_vhacd if view is not None else parts.vhacd),
+        scenario,
+    )
 
 
 def cmd_verify(args) -> int:

@@ -26,13 +26,8 @@ from topo_drake.verify.cases import (
     ring_mesh,
     ring_pieces,
 )
-from topo_drake.verify.escape import (
-    RESOLUTION,
-    EscapeChecker,
-    erode_piece,
-    hand_shapes_at,
-    search_escape,
-)
+from topo_drake.verify.checker import EscapeChecker, erode_piece, hand_shapes_at
+from topo_drake.verify.escape import RESOLUTION, search_escape
 from topo_drake.verify.hold import Phase, default_protocol, gravity_phases, run_hold
 from topo_drake.verify.plant import build_hold_plant
 from topo_drake.verify.settings import PhysicsSettings, finger_targets, object_inertia

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from topo_drake.verify.escape import bounding_radius
+from topo_drake.verify.checker import bounding_radius
 from topo_drake.verify.settings import GRAVITY, PhysicsSettings, finger_targets
 
 FIRM_DISTANCE = 0.02  # m

@@ -13,12 +13,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from topo_drake.errors import ParameterError
-from topo_drake.verify.escape import (
-    DEFAULT_BUDGET,
-    check_escape_parameters,
-    hand_shapes_at,
-    search_escape,
-)
+from topo_drake.verify.checker import hand_shapes_at
+from topo_drake.verify.escape import DEFAULT_BUDGET, check_escape_parameters, search_escape
 from topo_drake.verify.hold import run_hold
 from topo_drake.verify.settings import PhysicsSettings
 from topo_drake.workers import run_in_workers

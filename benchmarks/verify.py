@@ -62,8 +62,12 @@ def worker_escape(repeats: int) -> dict:
     from topo_drake.hands import get_hand
     from topo_drake.scene import HandScene
     from topo_drake.verify.cases import FLAT, OPEN, ball_beside_palm, block_on_palm, ring_mesh, ring_pieces
-    from topo_drake.verify.checker import hand_shapes_at
     from topo_drake.verify.escape import search_escape
+
+    try:
+        from topo_drake.verify.checker import hand_shapes_at
+    except ImportError:  # a --baseline tree from before verify.checker
+        from topo_drake.verify.escape import hand_shapes_at
 
     scene = HandScene(None)
     ball, ball_pieces = ball_beside_palm()

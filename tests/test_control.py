@@ -201,3 +201,30 @@ def test_safety_filter_is_the_exact_projection():
         assert np.all(A @ x >= b - 1e-7)
     free = rng.normal(size=10)
     np.testing.assert_array_equal(ctrl.safe_step(free, np.array([0.5]), np.zeros((1, 10))), free)
+
+
+def test_diffik_is_not_stuck_by_a_coordinate_at_its_limit(torus_setup):
+    """The paper's start lies symmetric about Pi_i, so the plane distance d moves only with
+    the Barrett's spread; with the spread at its lower limit d cannot fall. Drake's DiffIK keeps
+    the direction of the task velocity, so that one row used to stop the whole step (stuck);
+    now its rate is held at 0 and the windings still rise, the spread staying at its limit.
+    Off the limit the spread closes to lower d as before."""
+    *_, system = torus_setup
+    ctrl = DiffIKController(system.scene)
+    gamma = np.array([0.083, 0.083, 0.016, 0.0, 0.0])  # w1, w2 (turns), d (m), c, r (m)
+    J = np.zeros((5, 10))
+    J[0, :7] = [-2.2e-3, 2.6e-3, -8.7e-3, -2.76e-2, 1.8e-3, -0.188, 0.0]  # the windings: palm
+    J[1, :7] = [2.0e-4, -2.5e-3, 9.0e-3, -2.76e-2, 1.8e-3, -0.188, 0.0]
+    J[0, 7], J[1, 8] = -3.1e-2, -3.1e-2
+    J[2, 6] = 0.0453  # d: the spread only
+    at_limit = np.array([0.0, 0.5, 0.5, 0.5])
+    V = ctrl._gains * task_error(gamma, 2, ctrl.params.delta)
+    held = ctrl.reachable_rates(V, J, at_limit)
+    assert held[2] == 0.0 and np.array_equal(np.delete(held, 2), np.delete(V, 2))
+    dp, ok = ctrl.step(gamma, J, at_limit)
+    assert ok and abs(dp[6]) < 1e-9  # a usable step; the spread stays at 0
+    assert (J[:2] @ dp > 0).all()  # both windings rise
+    off = np.array([0.3, 0.5, 0.5, 0.5])
+    assert np.array_equal(ctrl.reachable_rates(V, J, off), V)
+    dp, ok = ctrl.step(gamma, J, off)
+    assert ok and dp[6] < 0  # the spread closes towards the plane

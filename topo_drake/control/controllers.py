@@ -39,6 +39,9 @@ from topo_drake.constants import SAFETY_CLEARANCE
 from topo_drake.control import CONTROLLERS
 from topo_drake.errors import ParameterError
 
+#: A Jacobian entry below this moves nothing (the task coordinates are O(1) per unit motion).
+_TINY = 1e-9
+
 
 @dataclass
 class ControllerParams:
@@ -271,14 +274,40 @@ class DiffIKController(TopologyController):
     def step(self, gamma, J, u):
         V = self._gains * task_error(gamma, self.l, self.params.delta)
         self._q_local[6:] = np.clip(u, self.scene.hand.u_lower, self.scene.hand.u_upper)
-        result = DoDifferentialInverseKinematics(
-            self._q_local, self._v0, V, np.ascontiguousarray(J), self._dik
-        )
+        J = np.ascontiguousarray(J)
+        result = DoDifferentialInverseKinematics(self._q_local, self._v0, V, J, self._dik)
+        if result.status != DifferentialInverseKinematicsStatus.kSolutionFound:
+            held = self.reachable_rates(V, J, self._q_local[6:])
+            if not np.array_equal(held, V):  # a coordinate no motion can serve vetoed the step
+                result = DoDifferentialInverseKinematics(self._q_local, self._v0, held, J, self._dik)
         no_solution = result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound
         if no_solution or result.joint_velocities is None:
             return np.zeros(self.n_t), False
         dp = self._clamp(np.asarray(result.joint_velocities))
         return dp, result.status == DifferentialInverseKinematicsStatus.kSolutionFound
+
+    def reachable_rates(self, V: np.ndarray, J: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """V (l+3,) with the rate of every task coordinate that no admissible motion can move
+        its way set to 0: Drake's DiffIK keeps the direction of V (J v = alpha V), so one such
+        row forces alpha = 0 and the controller would be stuck.
+
+        A coordinate moves its way through any palm velocity its Jacobian row touches, or
+        through a finger coordinate that may move (a speed limit above 0) and is not at the
+        limit that way. Example: at the paper's start the fingers lie symmetric about Pi_i, so
+        the plane distance d has no palm gradient and only the Barrett's spread lowers it; with
+        the spread at its lower limit (fingers side by side) d cannot fall, and its rate -K d
+        would stop every other coordinate too. ``step`` solves again with these rates when the
+        first solve cannot move along V, so every other step is the plain DiffIK step.
+        J: (l+3, 6+nu); u: (nu,) within its limits."""
+        hand = self.scene.hand
+        rise = J * np.sign(V)[:, None]  # > 0 where the coordinate's positive motion helps
+        lower, upper = np.isclose(u, hand.u_lower), np.isclose(u, hand.u_upper)
+        moving = self._moving[6:] > 0
+        fingers = rise[:, 6:]
+        up = (fingers > _TINY) & ~upper & moving
+        down = (fingers < -_TINY) & ~lower & moving
+        reachable = (np.abs(rise[:, :6]) > _TINY).any(axis=1) | up.any(axis=1) | down.any(axis=1)
+        return np.where(reachable | (V == 0), V, 0.0)
 
 
 def make_controller(name: str, scene, params: ControllerParams | None = None) -> TopologyController:

@@ -53,32 +53,39 @@ def runs(cup):
 
 
 def test_a_start_that_fails_is_retried_and_the_retry_links(cup, runs):
+    """On the segments whose run from the planned pre-grasp ends in a local minimum and whose
+    paper's run is accepted, two tries are the first run (cut where it stalls) and the paper's
+    run; the better one is kept, and where the paper's start links the retry links."""
     from topo_drake.constants import GLI_LINKED
 
     stuck = [s for s, (once, paper) in enumerate(runs) if once.max_gauss_linking < GLI_LINKED]
-    rescued = [s for s in stuck if runs[s][1].accepted and runs[s][1].max_gauss_linking >= GLI_LINKED]
+    candidates = [s for s in stuck if runs[s][1].accepted]
+    rescued = [s for s in candidates if runs[s][1].max_gauss_linking >= GLI_LINKED]
     assert rescued, "no cup segment ends in a local minimum that the paper's start escapes"
-    retried_twice = 0
-    for s in rescued[:3]:
+    kept_paper = 0
+    for s in candidates:
         once, paper = runs[s]
         assert once.tries == 1  # the local minimum
-        # two tries: the first may hand over early (``retry.HANDOVER``), the second is the last
-        # and runs to the stop rule, so it is the paper's run exactly
         retried = _segment(cup, s, "rrt", 2)
         first = retried.tries_gauss_linking[0]
+        if s in rescued:
+            assert retried.max_gauss_linking >= GLI_LINKED
         if first >= GLI_LINKED:  # the first run, cut where it stalled, links: it is kept
             assert retried.tries == 1 and retried.max_gauss_linking == first
             continue
-        retried_twice += 1
-        assert retried.tries == 2 and retried.start_kind == "retry"
-        assert retried.tries_gauss_linking == [first, paper.max_gauss_linking]
-        # the kept grasp is the paper's run, bit for bit
+        # the second try is the last and runs to the stop rule, so it is the paper's run exactly
+        assert retried.tries == 2 and retried.tries_gauss_linking == [first, paper.max_gauss_linking]
+        assert retried.max_gauss_linking == max(first, paper.max_gauss_linking)
+        if paper.max_gauss_linking <= first:
+            continue
+        kept_paper += 1
+        assert retried.start_kind == "retry"
         assert retried.gauss_linking == paper.gauss_linking and retried.pose == paper.pose
         assert retried.iterations == paper.iterations
         # the recorded path leads from the first start to where the kept run began
         assert retried.approach_path[0] == pytest.approx(retried.start_pose, abs=1e-9)
         assert retried.approach_path[-1] == pytest.approx(paper.start_pose, abs=1e-9)
-    assert retried_twice >= 1
+    assert kept_paper >= 1, "no retry kept the paper's run"
 
 
 def test_every_retried_hypothesis_replays(cup, runs):

@@ -77,8 +77,10 @@ def test_a_smoothing_that_would_cross_the_hole_is_refused():
 
 
 def test_on_the_cup_the_smoothed_score_raises_a_grasp_of_the_true_centre_line(cup_loop):
-    """Cup segment 16, one run from the planned pre-grasp: GLI 0.996 with the noisy loop, but
-    above 1 with the handle's true centre line; its score with the smoothed loop is above 1."""
+    """Cup segments, one run each from the planned pre-grasp: a grasp that scores below 1 with
+    the noisy loop but at least 1 with the handle's true centre line (on this machine segment 8:
+    0.86 and 1.16) scores at least 1 with the smoothed loop. Which segments do depends on the
+    last bits of floating point, so they are chosen from the runs, and the cup must have one."""
     pytest.importorskip("pydrake")
     from topo_drake.control.diagram import GraspDiagram
     from topo_drake.grasp import grasp_segment, prepare_segments
@@ -89,12 +91,19 @@ def test_on_the_cup_the_smoothed_score_raises_a_grasp_of_the_true_centre_line(cu
     chosen = [k for k, lp in enumerate(loops.loops) if lp.graspable]
     work = prepare_segments(loops, chosen, mesh=cloud.mesh)
     system = GraspDiagram(work.collision_mesh, decomposition=work.decomposition)
-    k, i, target, _, seed = work.items[16]
-    hyp = grasp_segment(system, work.loop_vertices[k], k, i, target, work.surface, "rrt", seed=seed, tries=1)
-    curves = [np.asarray(c) for c in hyp.control_curves]
-    assert hyp.max_gauss_linking < 1.0 <= np.abs(linking_scores(curves, _handle_centre_line())).max()
-    score_smoothed([hyp], smoothed_loops(loops, chosen, cloud.points, cloud.mesh))
-    assert hyp.gauss_linking_smoothed >= 1.0 > hyp.max_gauss_linking
+    smoothed = smoothed_loops(loops, chosen, cloud.points, cloud.mesh)
+    centre = _handle_centre_line()
+    raised = []
+    for k, i, target, _, seed in work.items:
+        hyp = grasp_segment(
+            system, work.loop_vertices[k], k, i, target, work.surface, "rrt", seed=seed, tries=1
+        )
+        curves = [np.asarray(c) for c in hyp.control_curves]
+        if hyp.max_gauss_linking < 1.0 <= np.abs(linking_scores(curves, centre)).max():
+            score_smoothed([hyp], smoothed)
+            raised.append((i, hyp.gauss_linking_smoothed))
+    assert raised, "no cup grasp links the true centre line but not the noisy loop"
+    assert all(score >= 1.0 for _, score in raised), raised
 
 
 def test_the_pipeline_accepts_a_vertex_within_a_millimetre_of_the_surface():

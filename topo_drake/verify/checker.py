@@ -90,15 +90,15 @@ class EscapeChecker:
         self.radius = float(max(np.linalg.norm(p - self.centroid, axis=1).max() for p in self.pieces))
         # broad phase: the object's sphere (radius about the centroid) against each primitive's
         # circumsphere and against one sphere around them all; apart means no collision
-        self._centres = np.array([X.translation() for _, X in hand_shapes], dtype=np.float64).reshape(-1, 3)
+        centres = np.array([X.translation() for _, X in hand_shapes], dtype=np.float64).reshape(-1, 3)
         reach = np.array([circumradius(shape) for shape, _ in hand_shapes], dtype=np.float64) + self.radius
-        self._reach2 = reach**2
-        self._hub = self._centres.mean(axis=0) if len(hand_shapes) else np.zeros(3)
-        hub_reach = (
-            float((np.linalg.norm(self._centres - self._hub, axis=1) + reach).max()) if len(reach) else 0.0
+        self._hub = centres.mean(axis=0) if len(hand_shapes) else np.zeros(3)
+        #: m: beyond this distance of the hub the object's sphere clears every hand primitive
+        self.hub_reach = (
+            float((np.linalg.norm(centres - self._hub, axis=1) + reach).max()) if len(reach) else 0.0
         )
-        self._hub_reach2 = hub_reach**2
-        self._spheres = [(tuple(map(float, c)), float(r2)) for c, r2 in zip(self._centres, self._reach2)]
+        self._hub_reach2 = self.hub_reach**2
+        self._spheres = [(tuple(map(float, c)), float(r * r)) for c, r in zip(centres, reach)]
         self.scene_graph = sg
         self.context = sg.CreateDefaultContext()
         poses = FramePoseVector()

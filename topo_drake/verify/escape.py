@@ -39,7 +39,6 @@ the depth, which opens a gap between the bar and the far finger that the grasp d
 from __future__ import annotations
 
 import itertools
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -180,7 +179,7 @@ def search_escape(
     if not checker.valid(c, q0):
         return result(False, "start in collision")
     hub = checker._hub.copy()
-    r_goal = math.sqrt(checker._hub_reach2) + 0.001  # from the hub: the object's sphere clear of the hand's
+    r_goal = checker.hub_reach + 0.001  # from the hub: the object's sphere clear of the hand's
     start_query(seed)  # before any OMPL object that owns a generator
     space = ob.SE3StateSpace()
     bounds = ob.RealVectorBounds(3)

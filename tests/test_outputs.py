@@ -247,3 +247,22 @@ def test_grasp_replaces_the_previous_result_and_records_provenance(tmp_path):
 
     assert shape_errors(readme_blocks()["grasps"], data) == []
     assert isinstance(data["rejected"], list)  # grasps JSON: the rejected start poses
+
+
+def test_a_signal_inside_a_deferred_block_is_raised_when_it_ends():
+    """A signal that arrives while native extensions are imported is recorded and raised after
+    the import, not inside it (where a nanobind module's initialisation would abort)."""
+    code = (
+        "import os, signal\n"
+        "from topo_drake import interrupts\n"
+        "interrupts.install()\n"
+        "reached = False\n"
+        "try:\n"
+        "    with interrupts.deferred():\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        reached = True\n"
+        "except interrupts.Interrupted as exc:\n"
+        "    print('interrupted', reached, exc.signum == signal.SIGINT)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["interrupted", "True", "True"], out.stderr

@@ -14,6 +14,7 @@ cloud) takes effect when that call returns.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 
@@ -30,7 +31,23 @@ class Interrupted(KeyboardInterrupt):
 
 def _handler(signum, frame):
     _STATE["signum"] = signum
-    raise Interrupted(signum)
+    if not _STATE.get("deferred"):
+        raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def deferred():
+    """A block in which a signal is only recorded, then raised as Interrupted when the block
+    ends: for imports of native extensions (trimesh's import loads manifold3d, a nanobind
+    module, and an exception raised inside its initialisation aborts the process)."""
+    outer = _STATE.get("deferred", False)
+    _STATE["deferred"] = True
+    try:
+        yield
+    finally:
+        _STATE["deferred"] = outer
+    if not outer:
+        check()
 
 
 def _in_child() -> None:

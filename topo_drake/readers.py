@@ -30,9 +30,8 @@ def read_source(source, object_params):
     A bare name (no folder, no extension) of a built-in object is the object even when a
     folder of that name exists (a result folder ``cup`` does not shadow the built-in cup)."""
     path = Path(source)
-    from topo_drake import objects  # loads trimesh
-
-    interrupts.check()  # trimesh's import swallows a KeyboardInterrupt (except BaseException)
+    with interrupts.deferred():  # loads trimesh and its native extensions
+        from topo_drake import objects
 
     if not path.suffix and path.parent == Path(".") and str(source) in objects.OBJECTS:
         return objects.get_mesh(str(source), **object_params), None, []
